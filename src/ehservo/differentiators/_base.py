@@ -1,0 +1,208 @@
+"""Common machinery of every differentiator: validation, state handling, step/run.
+
+Each method is written as two numba kernels on a flat float64 state vector (the filterpy
+pattern: a pure function of (state, input, params)):
+
+``step_kernel(state, x_k, params, out)``
+    advances ``state`` in place by one sample ``x_k`` and writes the estimates into ``out``;
+``run_kernel(x, state, params, out)``
+    the same over a whole 1-D array (a loop over ``step_kernel`` compiled into one function).
+
+The thin :class:`Differentiator` class on top validates input, owns the state for
+sample-by-sample use (:meth:`step`) and offers a batch :meth:`run` that, like
+``scipy.signal.lfilter(b, a, x, zi)``, accepts and returns the state so that a signal processed
+in chunks gives exactly the result of one call.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+__all__ = ["Differentiator", "check_dt", "check_signal", "check_positive"]
+
+
+def check_dt(dt: float) -> float:
+    """Return ``dt`` as a float after checking it is a finite, positive sampling period [s]."""
+    try:
+        dt = float(dt)
+    except (TypeError, ValueError):
+        raise ValueError(f"dt must be a number of seconds, got {dt!r}") from None
+    if not math.isfinite(dt) or dt <= 0.0:
+        raise ValueError(f"dt must be a finite sampling period > 0 s, got {dt!r}")
+    return dt
+
+
+def check_positive(name: str, value: float, *, allow_zero: bool = False) -> float:
+    """Return ``value`` as float after checking it is finite and > 0 (or >= 0)."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    ok = math.isfinite(value) and (value >= 0.0 if allow_zero else value > 0.0)
+    if not ok:
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
+    return value
+
+
+def check_signal(x, *, name: str = "x", min_samples: int = 1) -> np.ndarray:
+    """Validate a signal of shape (N,) or (N, channels) and return it as float64.
+
+    Raises
+    ------
+    ValueError
+        on an empty or too short signal, a wrong number of dimensions, or a NaN/inf sample
+        (the message names the first bad index).
+    """
+    arr = np.asarray(x)
+    if arr.dtype == object or not (
+        np.issubdtype(arr.dtype, np.number) or arr.dtype == np.bool_
+    ):
+        raise ValueError(f"{name} must be numeric, got dtype {arr.dtype}")
+    if np.iscomplexobj(arr):
+        raise ValueError(f"{name} must be real-valued, got complex dtype {arr.dtype}")
+    arr = np.asarray(arr, dtype=np.float64)
+    if arr.ndim not in (1, 2):
+        raise ValueError(
+            f"{name} must have shape (N,) or (N, channels), got shape {arr.shape}"
+        )
+    if arr.shape[0] == 0 or arr.size == 0:
+        raise ValueError(f"{name} is empty: need at least {min_samples} sample(s)")
+    if arr.shape[0] < min_samples:
+        raise ValueError(
+            f"{name} has {arr.shape[0]} samples; this method needs at least {min_samples}"
+        )
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        idx = np.argwhere(bad)[0]
+        where = f"index {idx[0]}" if arr.ndim == 1 else f"index {idx[0]}, channel {idx[1]}"
+        n_bad = int(bad.sum())
+        raise ValueError(
+            f"{name} has {n_bad} non-finite sample(s) (NaN or inf); first at {where}"
+        )
+    return arr
+
+
+class Differentiator:
+    """Base class: a causal estimator of f, f', ..., f^(order) from samples of f.
+
+    Subclasses set ``order``, ``_params`` (float64 array), ``_state_size`` and the two kernels
+    ``_step_kernel`` and ``_run_kernel`` (see the module docstring).
+
+    Parameters
+    ----------
+    dt : float
+        Sampling period [s], finite and > 0.
+    """
+
+    order: int
+    _state_size: int
+    _params: np.ndarray
+    _step_kernel: Callable
+    _run_kernel: Callable
+    #: smallest number of samples for which run() makes sense
+    min_samples: int = 1
+
+    def __init__(self, dt: float):
+        self.dt = check_dt(dt)
+        self._state = self.initial_state()
+        self._out = np.empty(self.order + 1)
+
+    # --- state -----------------------------------------------------------------------------
+    def initial_state(self, channels: int | None = None) -> np.ndarray:
+        """Fresh state vector, shape (S,) or (channels, S). Its first entry is a flag:
+        0 until the first sample initialises the estimates (f estimate = first sample,
+        derivatives = 0)."""
+        shape = (self._state_size,) if channels is None else (channels, self._state_size)
+        return np.zeros(shape)
+
+    @property
+    def state(self) -> np.ndarray:
+        """Copy of the state used by :meth:`step` (shape (S,))."""
+        return self._state.copy()
+
+    def reset(self) -> None:
+        """Forget all samples seen by :meth:`step`."""
+        self._state = self.initial_state()
+
+    # --- streaming -------------------------------------------------------------------------
+    def step(self, x_k: float) -> np.ndarray:
+        """Process one sample and return the estimates at its time.
+
+        Parameters
+        ----------
+        x_k : float
+            The new sample of f (any unit U).
+
+        Returns
+        -------
+        numpy.ndarray, shape (order + 1,)
+            ``[f, f', ..., f^(order)]`` estimates, in U, U/s, U/s^2, ...
+            The same numbers as the matching row of :meth:`run`.
+        """
+        xk = float(x_k)
+        if not math.isfinite(xk):
+            raise ValueError(f"sample x_k must be finite, got {x_k!r}")
+        out = np.empty(self.order + 1)
+        self._step_kernel(self._state, xk, self._params, out)
+        return out
+
+    # --- batch -----------------------------------------------------------------------------
+    def run(self, x, state: np.ndarray | None = None, return_state: bool = False):
+        """Differentiate a whole array, causally, sample after sample.
+
+        Parameters
+        ----------
+        x : array_like, shape (N,) or (N, C)
+            Samples of f at the period ``dt``; with 2-D input, each column is a channel.
+        state : numpy.ndarray, optional
+            State to start from, shape (S,) or (C, S), as returned by an earlier call with
+            ``return_state=True``. Default: a fresh state (the first sample initialises).
+            Not modified.
+        return_state : bool
+            If True, also return the final state (the scipy ``lfilter`` ``zf`` idea), so that
+            ``run(x2, state=run(x1, return_state=True)[1])`` continues exactly.
+
+        Returns
+        -------
+        z : numpy.ndarray, shape (N, order + 1) or (N, C, order + 1)
+            Column j is the j-th derivative estimate (unit of x per s^j).
+        state : numpy.ndarray
+            Only if ``return_state``: the final state.
+
+        Notes
+        -----
+        ``run`` does not touch the state used by :meth:`step`.
+        """
+        x = check_signal(x, min_samples=1)
+        channels = None if x.ndim == 1 else x.shape[1]
+        if state is None:
+            st = self.initial_state(channels)
+        else:
+            st = np.array(state, dtype=np.float64, copy=True)
+            want = self.initial_state(channels).shape
+            if st.shape != want:
+                raise ValueError(
+                    f"state has shape {st.shape}; this {type(self).__name__} and input need "
+                    f"{want}"
+                )
+            if not np.all(np.isfinite(st)):
+                raise ValueError("state contains NaN or inf")
+        if channels is None:
+            out = np.empty((x.shape[0], self.order + 1))
+            self._run_kernel(x, st, self._params, out)
+        else:
+            out = np.empty((x.shape[0], channels, self.order + 1))
+            tmp = np.empty((x.shape[0], self.order + 1))
+            for c in range(channels):
+                row = st[c].copy()
+                self._run_kernel(np.ascontiguousarray(x[:, c]), row, self._params, tmp)
+                st[c] = row
+                out[:, c, :] = tmp
+        return (out, st) if return_state else out
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(dt={self.dt!r}, order={self.order})"
