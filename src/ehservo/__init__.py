@@ -1,7 +1,22 @@
 """ehservo: position control of electrohydraulic servo-actuators with the fewest sensors."""
 
-from .differentiators import CentralDifference, Differentiator, differentiate
+from .differentiators import (
+    ARD,
+    CentralDifference,
+    Differentiator,
+    Levant,
+    SuperTwisting,
+    differentiate,
+)
 
 __version__ = "0.1.0"
 
-__all__ = ["CentralDifference", "Differentiator", "__version__", "differentiate"]
+__all__ = [
+    "ARD",
+    "CentralDifference",
+    "Differentiator",
+    "Levant",
+    "SuperTwisting",
+    "__version__",
+    "differentiate",
+]

@@ -1,18 +1,32 @@
 """Differentiators: causal estimators of a signal's derivatives from its noisy samples.
 
-Every class has the same interface (:class:`~ehservo.differentiators._base.Differentiator`):
+Every class has the same interface (:class:`~ehservo.differentiators.Differentiator`):
 ``step(x_k)`` for a real-time loop, ``run(x, state=None, return_state=False)`` over arrays,
 ``reset()``; column j of every result is the j-th derivative estimate.
+
+- :class:`ARD`: the paper's adaptive robust differentiator (f, f', f''), needs no L.
+- :class:`Levant`: Levant's fixed-gain arbitrary-order differentiator, needs L.
+- :class:`SuperTwisting`: first-order super-twisting differentiator, needs L.
+- :class:`CentralDifference`: the classic scheme of eq. (23), cascaded for order 2.
 """
 
 from ._base import Differentiator
-from .api import METHODS, differentiate, make_differentiator
+from .api import METHODS, NEEDS_L, differentiate, make_differentiator
+from .ard import ARD, ARDParams
 from .central import CentralDifference
+from .levant import LEVANT_GAINS, Levant
+from .super_twisting import SuperTwisting
 
 __all__ = [
-    "METHODS",
+    "ARD",
+    "ARDParams",
     "CentralDifference",
     "Differentiator",
+    "LEVANT_GAINS",
+    "Levant",
+    "METHODS",
+    "NEEDS_L",
+    "SuperTwisting",
     "differentiate",
     "make_differentiator",
 ]

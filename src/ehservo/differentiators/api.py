@@ -6,19 +6,52 @@ import difflib
 
 import numpy as np
 
-from . import central
+from .ard import ARD
+from .central import CentralDifference
+from .levant import Levant
+from .super_twisting import SuperTwisting
 
-__all__ = ["METHODS", "differentiate", "make_differentiator"]
+__all__ = ["METHODS", "NEEDS_L", "differentiate", "make_differentiator"]
+
+
+def _order_at_most(method, order, top):
+    if isinstance(order, bool) or not isinstance(order, int | np.integer) or order < 1:
+        raise ValueError(f"order must be an integer >= 1, got {order!r}")
+    if order > top:
+        raise ValueError(f"method {method!r} estimates derivatives up to order {top}, "
+                         f"got order={order}")
+
+
+def _ard(dt, order, **opts):
+    _order_at_most("ard", order, 2)
+    return ARD(dt, **opts)
+
+
+def _levant(dt, order, **opts):
+    return Levant(dt, order=order, **opts)
+
+
+def _super_twisting(dt, order, **opts):
+    _order_at_most("super_twisting", order, 1)
+    return SuperTwisting(dt, **opts)
 
 
 def _central(dt, order, **opts):
-    return central.CentralDifference(dt, order=order, **opts)
+    _order_at_most("central", order, 2)
+    return CentralDifference(dt, order=order, **opts)
 
 
-#: method name -> factory(dt, order, **opts) returning a Differentiator
+#: method name -> factory(dt, order, **opts) returning a Differentiator whose result has at
+#: least ``order + 1`` columns (the ARD always estimates up to f'').
 METHODS = {
+    "ard": _ard,
+    "levant": _levant,
+    "super_twisting": _super_twisting,
     "central": _central,
 }
+
+#: methods that need the Lipschitz constant ``L``
+NEEDS_L = frozenset({"levant", "super_twisting"})
 
 
 def make_differentiator(method: str, dt: float, order: int = 2, **opts):
@@ -68,4 +101,5 @@ def differentiate(x, dt: float, method: str = "ard", order: int = 2, **opts) -> 
     numpy.ndarray, shape (N, order + 1) or (N, C, order + 1)
         Column j estimates f^(j) in U/s^j.
     """
-    return make_differentiator(method, dt, order, **opts).run(x)
+    z = make_differentiator(method, dt, order, **opts).run(x)
+    return z[..., : order + 1]

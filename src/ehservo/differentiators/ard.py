@@ -1,0 +1,379 @@
+"""The paper's adaptive robust differentiator (ARD), eqs. (2)-(6), order 2.
+
+Structure, eq. (2), with s0 = z0 - f and s1 = z1 - v0 (eq. (3)):
+
+    z0' = v0 = -lambda_0 |s0|^(2/3) sign(s0) + z1 - K0 s0
+    z1' = v1 = -lambda_1 |s1|^(1/2) sign(s1) + z2 - K1 s1,    z2 = -integral(lambda_2 sign(s1))
+
+z0, z1, z2 estimate f, f', f''. As in Levant's recursion, s1 = lambda_0 |s0|^(2/3) sign(s0) +
+K0 s0 has the sign of s0, so all corrections are functions of e = s0.
+
+Two adaptation laws (``adaptation=``):
+
+``"paper"``: eqs. (2)-(5) as printed, explicit Euler at the sample rate: three independent
+    gains with lambda_0' = g0 |s0|^(5/3), lambda_1' = g1 |s1|^(3/2),
+    lambda_2' = g2 s1 integral(sign s1) (rates g_i = 1 as printed), acceleration output v1.
+    Kept for reference: its gains only grow, their speed depends on the signal's units
+    (NOTES.md), and it needs the initial gains tuned to the signal.
+
+``"adaptive"`` (default): the departures below, each needed to meet the unit-invariance, drift
+    and discretisation requirements; every constant is dimensionless or in seconds, so the
+    same defaults serve a signal in metres or millimetres (the algorithm is exactly
+    scale-equivariant: multiplying x by c multiplies every estimate by c).
+
+    1. One adapted Lipschitz estimate L drives the three gains with Levant's ratios,
+       lambda_0 = 2 L^(1/3), lambda_1 = 1.5 L^(1/2), lambda_2 = 1.1 L, instead of three
+       independent laws (5): the ratios are what makes the recursion converge.
+    2. lambda_2 sits inside the integral (z2' = -lambda_2 sign(s1)); eq. (2) prints
+       lambda_2 * integral(sign), which would rescale the acceleration estimate whenever the
+       gain changes.
+    3. Adaptation law, in log space so that its rates are in 1/s whatever the units:
+       d ln L / dt = gamma (|m| - rho) + gamma_up [run >= n_run],
+       where m is the running mean (time constant tau_m) of sign(s0). In sliding mode the
+       mean of sign(s0) is -f'''/(1.1 L), so the first term holds L near |f'''| / (1.1 rho)
+       and lets it decrease (no drift under noise: with noise the signs decorrelate, |m| < rho
+       and L falls until the deterministic error shows again -- an equilibrium, not a ratchet).
+       The second term is a fast catch-up: a run of n_run equal signs (probability 2^-n_run
+       under noise) means the estimate has lost the signal, and L grows at gamma_up.
+    4. A floor L >= sigma / T_f^3, sigma being the running RMS (time constant tau_sigma) of the
+       innovation e: the differentiator's time scale (sigma / L)^(1/3) never exceeds T_f, so
+       after a long rest it can still catch a new motion within a few T_f. Optional user
+       bounds L_min, L_max (projection).
+    5. Start: the estimates hold the first sample until the signal first changes by |dx|; L
+       then starts at |dx| / T_f^3 (a scale taken from the data, which makes the algorithm
+       scale-equivariant). During a warm-up the slow rate gamma is multiplied by a factor that
+       decays from W to 1 with time constant T_w (the role of the large initial covariance of
+       a recursive least-squares estimator), so a start in the middle of a motion is
+       forgotten within about a second.
+    6. Discretisation: predictor-corrector form of the homogeneous (Livne-Levant) explicit
+       scheme, see :mod:`ehservo.differentiators.levant`: Taylor prediction between samples,
+       correction with the new sample. It is exact for quadratics, its discretisation error
+       ~ L dt^(3-i) stays far below the noise as long as L is bounded, which the
+       adaptation ensures, so it neither chatters beyond that nor diverges at 1 kHz, and it
+       needs no sub-steps (no staircase chasing).
+    Defaults were chosen once on the four sines and the quintic of the acceptance tests and
+    checked on other signals (tests/differentiators/test_ard_accuracy.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from numba import njit
+
+from ._base import Differentiator, check_positive
+
+__all__ = ["ARD", "ARDParams", "ard_step", "ard_run"]
+
+# adaptive-mode state layout
+_FLAG, _Z0, _Z1, _Z2, _L, _M, _RUN, _SPREV, _SIG2, _WF, _STARTED, _XFIRST = range(12)
+# paper-mode state layout (shares 0..2): integral of sign(s1), lambda_0, lambda_1, lambda_2
+_I, _LAM0, _LAM1, _LAM2 = 3, 4, 5, 6
+_STATE_SIZE = 12
+
+
+@dataclass(frozen=True)
+class ARDParams:
+    """Parameters of the ARD. Times in s, rates in 1/s; the others are dimensionless.
+
+    Attributes
+    ----------
+    adaptation : {"adaptive", "paper"}
+        Law used (module docstring).
+    K0, K1 : float
+        Linear convergence gains of eq. (2) [1/s], >= 0 (default 0: they add noise
+        amplification and the sliding terms already converge).
+    gamma : float
+        Slow adaptation rate of ln L [1/s].
+    rho : float
+        Target mean |sign(s0)| in (0, 1).
+    tau_m : float
+        Averaging time of sign(s0) [s].
+    gamma_up : float
+        Catch-up growth rate of ln L [1/s].
+    n_run : int
+        Run of equal signs that triggers the catch-up [samples].
+    T_f : float
+        Longest time scale allowed to the differentiator [s] (floor L >= sigma / T_f^3).
+    tau_sigma : float
+        Averaging time of the innovation power [s].
+    warmup_factor, T_w : float
+        Start-up multiplier of gamma (decays from ``warmup_factor`` to 1) and its time
+        constant [s].
+    L_min, L_max : float
+        Optional bounds on L in signal units / s^3 (0 = none).
+    lambda0_init, lambda1_init, lambda2_init : float
+        Paper mode only: initial gains lambda_i(0) of eq. (5) (units U^(1/3)/s, U^(1/2)/s,
+        U/s^3).
+    rates : tuple of 3 floats
+        Paper mode only: adaptation rates of eq. (5) (1, 1, 1 as printed).
+    """
+
+    adaptation: str = "adaptive"
+    K0: float = 0.0
+    K1: float = 0.0
+    gamma: float = 30.0
+    rho: float = 0.3
+    tau_m: float = 0.03
+    gamma_up: float = 200.0
+    n_run: int = 8
+    T_f: float = 0.03
+    tau_sigma: float = 0.5
+    warmup_factor: float = 10.0
+    T_w: float = 0.3
+    L_min: float = 0.0
+    L_max: float = 0.0
+    lambda0_init: float = 2.0
+    lambda1_init: float = 1.5
+    lambda2_init: float = 1.1
+    rates: tuple = (1.0, 1.0, 1.0)
+
+    def __post_init__(self):
+        if self.adaptation not in ("adaptive", "paper"):
+            raise ValueError(
+                f"adaptation must be 'adaptive' or 'paper', got {self.adaptation!r}"
+            )
+        for name in ("K0", "K1", "L_min", "L_max", "lambda0_init", "lambda1_init",
+                     "lambda2_init"):
+            check_positive(name, getattr(self, name), allow_zero=True)
+        for name in ("gamma", "tau_m", "gamma_up", "T_f", "tau_sigma", "T_w"):
+            check_positive(name, getattr(self, name))
+        if not 0.0 < self.rho < 1.0:
+            raise ValueError(f"rho must be in (0, 1), got {self.rho!r}")
+        if self.warmup_factor < 1.0 or not math.isfinite(self.warmup_factor):
+            raise ValueError(f"warmup_factor must be >= 1, got {self.warmup_factor!r}")
+        if int(self.n_run) != self.n_run or self.n_run < 2:
+            raise ValueError(f"n_run must be an integer >= 2, got {self.n_run!r}")
+        if self.L_max and self.L_min > self.L_max:
+            raise ValueError(f"L_min ({self.L_min}) exceeds L_max ({self.L_max})")
+        if len(self.rates) != 3:
+            raise ValueError(f"rates must have 3 entries, got {self.rates!r}")
+        for i, r in enumerate(self.rates):
+            check_positive(f"rates[{i}]", r, allow_zero=True)
+
+    def to_array(self, dt: float) -> np.ndarray:
+        """Flat float64 parameter vector for the kernels (layout in :func:`ard_step`)."""
+        return np.array([
+            dt, 0.0 if self.adaptation == "adaptive" else 1.0, self.K0, self.K1,
+            self.gamma, self.rho, self.tau_m, self.gamma_up, float(self.n_run), self.T_f,
+            self.tau_sigma, self.warmup_factor, self.T_w, self.L_min, self.L_max,
+            self.lambda0_init, self.lambda1_init, self.lambda2_init, *self.rates,
+        ])
+
+
+@njit(cache=True)
+def _ard_update(st, xk, p, out, gains):
+    """Core of one ARD sample; writes estimates into out (3,) and lambda_0..2 into gains."""
+    dt = p[0]
+    paper = p[1] != 0.0
+    K0 = p[2]
+    K1 = p[3]
+    if st[_FLAG] == 0.0:
+        st[_FLAG] = 1.0
+        st[_Z0] = xk
+        st[_Z1] = 0.0
+        st[_Z2] = 0.0
+        st[_XFIRST] = xk
+        st[_WF] = 1.0
+        st[_M] = 0.0
+        st[_RUN] = 0.0
+        st[_SPREV] = 0.0
+        st[_SIG2] = 0.0
+        st[_STARTED] = 0.0
+        if paper:
+            st[_I] = 0.0
+            st[_LAM0] = p[15]
+            st[_LAM1] = p[16]
+            st[_LAM2] = p[17]
+        else:
+            st[_L] = 0.0
+    if paper:
+        # eqs. (2)-(5) as printed, explicit Euler; outputs z0(t_k), z1(t_k), v1(t_k)
+        s0 = st[_Z0] - xk
+        sg0 = 1.0 if s0 >= 0.0 else -1.0
+        v0 = -st[_LAM0] * abs(s0) ** (2.0 / 3.0) * sg0 + st[_Z1] - K0 * s0
+        s1 = st[_Z1] - v0
+        sg1 = 1.0 if s1 >= 0.0 else -1.0
+        v1 = -st[_LAM1] * math.sqrt(abs(s1)) * sg1 - st[_LAM2] * st[_I] - K1 * s1
+        out[0] = st[_Z0]
+        out[1] = st[_Z1]
+        out[2] = v1
+        gains[0] = st[_LAM0]
+        gains[1] = st[_LAM1]
+        gains[2] = st[_LAM2]
+        st[_LAM0] += dt * p[18] * abs(s0) ** (5.0 / 3.0)
+        st[_LAM1] += dt * p[19] * abs(s1) ** 1.5
+        st[_LAM2] += dt * p[20] * s1 * st[_I]
+        st[_I] += dt * sg1
+        st[_Z0] += dt * v0
+        st[_Z1] += dt * v1
+        return
+    z0 = st[_Z0]
+    z1 = st[_Z1]
+    z2 = st[_Z2]
+    # Taylor prediction to t_k
+    z0 = z0 + dt * z1 + 0.5 * dt * dt * z2
+    z1 = z1 + dt * z2
+    e = z0 - xk
+    Tf3 = p[9] ** 3
+    if st[_STARTED] == 0.0 and xk != st[_XFIRST]:
+        st[_STARTED] = 1.0
+        dx = xk - st[_XFIRST]
+        st[_SIG2] = dx * dx
+        st[_L] = abs(dx) / Tf3
+    L = st[_L]
+    if st[_STARTED] != 0.0:
+        s = 1.0 if e >= 0.0 else -1.0
+        ae = abs(e)
+        phi0 = 2.0 * np.cbrt(L) * np.cbrt(ae * ae) * s + K0 * e
+        z0 -= dt * phi0
+        z1 -= dt * (1.5 * math.sqrt(L * abs(phi0)) * s + K1 * phi0)
+        z2 -= dt * 1.1 * L * s
+        # adaptation (log-space rate r in 1/s)
+        m = st[_M] + dt / p[6] * (s - st[_M])
+        st[_M] = m
+        if s == st[_SPREV]:
+            st[_RUN] += 1.0
+        else:
+            st[_RUN] = 1.0
+            st[_SPREV] = s
+        r = p[4] * (1.0 + (p[11] - 1.0) * st[_WF]) * (abs(m) - p[5])
+        if st[_RUN] >= p[8]:
+            r += p[7]
+        L *= 1.0 + dt * r
+        sig2 = st[_SIG2] + dt / p[10] * (e * e - st[_SIG2])
+        st[_SIG2] = sig2
+        floor = math.sqrt(sig2) / Tf3
+        if L < floor:
+            L = floor
+        if L < p[13]:
+            L = p[13]
+        if p[14] > 0.0 and L > p[14]:
+            L = p[14]
+        st[_L] = L
+    st[_WF] *= 1.0 - dt / p[12]
+    st[_Z0] = z0
+    st[_Z1] = z1
+    st[_Z2] = z2
+    out[0] = z0
+    out[1] = z1
+    out[2] = z2
+    gains[0] = 2.0 * np.cbrt(L)
+    gains[1] = 1.5 * math.sqrt(L)
+    gains[2] = 1.1 * L
+
+
+@njit(cache=True)
+def ard_step(state, xk, params, out):
+    """One ARD sample (pure function of (state, x_k, params); state updated in place).
+
+    Parameters
+    ----------
+    state : (12,) float64
+        Adaptive mode: [flag, z0, z1, z2, L, m, run, sign_prev, sigma^2, warm-up factor,
+        started, first sample]. Paper mode: [flag, z0, z1, I, lambda_0, lambda_1, lambda_2,
+        ...].
+    xk : float
+        New sample of f (unit U).
+    params : float64 array
+        :meth:`ARDParams.to_array` layout: [dt, mode, K0, K1, gamma, rho, tau_m, gamma_up,
+        n_run, T_f, tau_sigma, warmup_factor, T_w, L_min, L_max, lambda0_init,
+        lambda1_init, lambda2_init, rate0, rate1, rate2].
+    out : (3,) float64
+        Receives the estimates of f, f', f'' at t_k (U, U/s, U/s^2).
+    """
+    g = np.empty(3)
+    _ard_update(state, xk, params, out, g)
+
+
+@njit(cache=True)
+def ard_run(x, state, params, out):
+    """:func:`ard_step` over a 1-D array; ``out`` has shape (N, 3)."""
+    row = np.empty(3)
+    g = np.empty(3)
+    for k in range(x.shape[0]):
+        _ard_update(state, x[k], params, row, g)
+        out[k, 0] = row[0]
+        out[k, 1] = row[1]
+        out[k, 2] = row[2]
+
+
+@njit(cache=True)
+def ard_run_gains(x, state, params, out, gains):
+    """Like :func:`ard_run`, also writing lambda_0..2 of each sample into gains (N, 3)."""
+    row = np.empty(3)
+    g = np.empty(3)
+    for k in range(x.shape[0]):
+        _ard_update(state, x[k], params, row, g)
+        for j in range(3):
+            out[k, j] = row[j]
+            gains[k, j] = g[j]
+
+
+class ARD(Differentiator):
+    """Adaptive robust differentiator of the paper (eqs. (2)-(6)): f, f', f'' without L.
+
+    Parameters
+    ----------
+    dt : float
+        Sampling period [s].
+    params : ARDParams, optional
+        All tuning; defaults need no knowledge of the signal (its units, amplitude or
+        frequency).
+    **overrides
+        Fields of :class:`ARDParams` to change, e.g. ``ARD(1e-3, adaptation="paper")``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(0, 3, 1e-3)
+    >>> z = ARD(dt=1e-3).run(0.1 * np.sin(np.pi * t))   # (3000, 3): m, m/s, m/s^2
+    """
+
+    order = 2
+    _state_size = _STATE_SIZE
+    _step_kernel = staticmethod(ard_step)
+    _run_kernel = staticmethod(ard_run)
+
+    def __init__(self, dt: float, params: ARDParams | None = None, **overrides):
+        base = params if params is not None else ARDParams()
+        if overrides:
+            unknown = set(overrides) - set(asdict(base))
+            if unknown:
+                raise ValueError(
+                    f"unknown ARD option(s) {sorted(unknown)}; valid: {sorted(asdict(base))}"
+                )
+            base = ARDParams(**{**asdict(base), **overrides})
+        self.params = base
+        super().__init__(dt)
+        self._params = base.to_array(self.dt)
+
+    def gains(self, state: np.ndarray | None = None) -> np.ndarray:
+        """Current gains lambda_0, lambda_1, lambda_2 (of :meth:`step`'s state or ``state``)."""
+        st = self._state if state is None else np.asarray(state)
+        if self.params.adaptation == "paper":
+            return st[[_LAM0, _LAM1, _LAM2]].copy()
+        L = st[_L]
+        return np.array([2.0 * np.cbrt(L), 1.5 * math.sqrt(L), 1.1 * L])
+
+    def run_with_gains(self, x, state: np.ndarray | None = None):
+        """Like :meth:`run` for 1-D ``x``, returning ``(z, gains, final_state)``.
+
+        ``gains`` has shape (N, 3): lambda_0, lambda_1, lambda_2 after each sample.
+        """
+        z = np.empty((np.asarray(x).shape[0], 3))
+        from ._base import check_signal
+
+        x = check_signal(x)
+        if x.ndim != 1:
+            raise ValueError("run_with_gains takes a 1-D signal")
+        st = self.initial_state() if state is None else np.array(state, dtype=float)
+        z = np.empty((x.shape[0], 3))
+        g = np.empty((x.shape[0], 3))
+        ard_run_gains(x, st, self._params, z, g)
+        return z, g, st
+
+    def __repr__(self) -> str:
+        return f"ARD(dt={self.dt!r}, adaptation={self.params.adaptation!r})"
