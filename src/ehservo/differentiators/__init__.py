@@ -10,7 +10,7 @@ Every class has the same interface (:class:`~ehservo.differentiators.Differentia
 - :class:`CentralDifference`: the classic scheme of eq. (23), cascaded for order 2.
 """
 
-from ._base import Differentiator
+from ._base import Differentiator, DivergedError
 from .api import METHODS, NEEDS_L, differentiate, make_differentiator
 from .ard import ARD, ARDParams
 from .central import CentralDifference
@@ -22,6 +22,7 @@ __all__ = [
     "ARDParams",
     "CentralDifference",
     "Differentiator",
+    "DivergedError",
     "LEVANT_GAINS",
     "Levant",
     "METHODS",

@@ -21,7 +21,20 @@ from collections.abc import Callable
 
 import numpy as np
 
-__all__ = ["Differentiator", "check_dt", "check_signal", "check_positive"]
+__all__ = ["Differentiator", "DivergedError", "check_dt", "check_signal", "check_positive"]
+
+
+class DivergedError(ArithmeticError):
+    """A differentiator's estimates left the floating-point range (never a silent NaN)."""
+
+
+def _check_finite_output(out: np.ndarray, name: str) -> None:
+    if not np.all(np.isfinite(out)):
+        k = int(np.argwhere(~np.isfinite(out))[0][0])
+        raise DivergedError(
+            f"{name} diverged at sample {k}: its estimates overflowed (an explicit "
+            "discretisation with unbounded gains); use other gains or method"
+        )
 
 
 def check_dt(dt: float) -> float:
@@ -148,6 +161,8 @@ class Differentiator:
             raise ValueError(f"sample x_k must be finite, got {x_k!r}")
         out = np.empty(self.order + 1)
         self._step_kernel(self._state, xk, self._params, out)
+        if not math.isfinite(out.sum()):  # one cheap test; NaN/inf propagate into the sum
+            _check_finite_output(out[None, :], repr(self))
         return out
 
     # --- batch -----------------------------------------------------------------------------
@@ -170,6 +185,11 @@ class Differentiator:
         -------
         z : numpy.ndarray, shape (N, order + 1) or (N, C, order + 1)
             Column j is the j-th derivative estimate (unit of x per s^j).
+
+    Raises
+    ------
+    DivergedError
+        if an estimate overflowed (possible only with the paper's unbounded gain law).
         state : numpy.ndarray
             Only if ``return_state``: the final state.
 
@@ -202,6 +222,7 @@ class Differentiator:
                 self._run_kernel(np.ascontiguousarray(x[:, c]), row, self._params, tmp)
                 st[c] = row
                 out[:, c, :] = tmp
+        _check_finite_output(out, repr(self))
         return (out, st) if return_state else out
 
     def __repr__(self) -> str:

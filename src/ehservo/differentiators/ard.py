@@ -47,10 +47,11 @@ Two adaptation laws (``adaptation=``):
        forgotten within about a second.
     6. Discretisation: predictor-corrector form of the homogeneous (Livne-Levant) explicit
        scheme, see :mod:`ehservo.differentiators.levant`: Taylor prediction between samples,
-       correction with the new sample. It is exact for quadratics, its discretisation error
-       ~ L dt^(3-i) stays far below the noise as long as L is bounded, which the
-       adaptation ensures, so it neither chatters beyond that nor diverges at 1 kHz, and it
-       needs no sub-steps (no staircase chasing).
+       correction with the new sample. Its discretisation error ~ L dt^(3-i) (discrete
+       chattering of the sign term) stays below the noise-induced error as long as
+       L dt^3 < eps, which the adaptation ensures (L settles where the deterministic error
+       is comparable to the noise), so it neither chatters beyond the noise nor diverges at
+       1 kHz, and it needs no sub-steps (hence no staircase chasing between samples).
     Defaults were chosen once on the four sines and the quintic of the acceptance tests and
     checked on other signals (tests/differentiators/test_ard_accuracy.py).
 """
@@ -109,6 +110,9 @@ class ARDParams:
         U/s^3).
     rates : tuple of 3 floats
         Paper mode only: adaptation rates of eq. (5) (1, 1, 1 as printed).
+    reference_dt : float
+        Sampling period [s] the time constants are given for; for a coarser dt they are
+        stretched by dt / reference_dt (see :meth:`to_array`).
     """
 
     adaptation: str = "adaptive"
@@ -129,6 +133,7 @@ class ARDParams:
     lambda1_init: float = 1.5
     lambda2_init: float = 1.1
     rates: tuple = (1.0, 1.0, 1.0)
+    reference_dt: float = 1e-3
 
     def __post_init__(self):
         if self.adaptation not in ("adaptive", "paper"):
@@ -138,7 +143,7 @@ class ARDParams:
         for name in ("K0", "K1", "L_min", "L_max", "lambda0_init", "lambda1_init",
                      "lambda2_init"):
             check_positive(name, getattr(self, name), allow_zero=True)
-        for name in ("gamma", "tau_m", "gamma_up", "T_f", "tau_sigma", "T_w"):
+        for name in ("gamma", "tau_m", "gamma_up", "T_f", "tau_sigma", "T_w", "reference_dt"):
             check_positive(name, getattr(self, name))
         if not 0.0 < self.rho < 1.0:
             raise ValueError(f"rho must be in (0, 1), got {self.rho!r}")
@@ -154,162 +159,201 @@ class ARDParams:
             check_positive(f"rates[{i}]", r, allow_zero=True)
 
     def to_array(self, dt: float) -> np.ndarray:
-        """Flat float64 parameter vector for the kernels (layout in :func:`ard_step`)."""
+        """Flat float64 parameter vector for the kernels (layout in :func:`ard_step`).
+
+        The time constants are meant for sampling at ``reference_dt`` or faster; for a
+        coarser ``dt`` every time is multiplied and every rate divided by
+        ``dt / reference_dt``, so that each still spans the same number of samples (the
+        ARD is then time-scale equivariant: the same samples give derivative estimates that
+        scale as dt^-i).
+        """
+        k = max(1.0, dt / self.reference_dt)
+        tau_m, tau_s, T_w, T_f = (k * self.tau_m, k * self.tau_sigma, k * self.T_w,
+                                  k * self.T_f)
+        gamma, gamma_up = self.gamma / k, self.gamma_up / k
+        for name, tau in (("tau_m", tau_m), ("tau_sigma", tau_s), ("T_w", T_w)):
+            if dt >= tau:
+                raise ValueError(f"ARD {name} ({tau:g} s) must exceed the sampling period "
+                                 f"dt = {dt:g} s")
+        if gamma_up * dt >= 1.0 or gamma * self.warmup_factor * dt >= 1.0:
+            raise ValueError(f"ARD adaptation rates too large for dt = {dt:g} s "
+                             "(gamma_up * dt and gamma * warmup_factor * dt must be < 1)")
         return np.array([
             dt, 0.0 if self.adaptation == "adaptive" else 1.0, self.K0, self.K1,
-            self.gamma, self.rho, self.tau_m, self.gamma_up, float(self.n_run), self.T_f,
-            self.tau_sigma, self.warmup_factor, self.T_w, self.L_min, self.L_max,
+            gamma, self.rho, tau_m, gamma_up, float(self.n_run), T_f,
+            tau_s, self.warmup_factor, T_w, self.L_min, self.L_max,
             self.lambda0_init, self.lambda1_init, self.lambda2_init, *self.rates,
+            dt / tau_m, dt / tau_s, 1.0 - dt / T_w, T_f**3,
         ])
 
 
-@njit(cache=True)
-def _ard_update(st, xk, p, out, gains):
-    """Core of one ARD sample; writes estimates into out (3,) and lambda_0..2 into gains."""
+_NB = {"cache": True, "error_model": "numpy"}
+
+
+@njit(inline="always", **_NB)
+def _adaptive_core(z0, z1, z2, L, m, run, sprev, sig2, wf, started, xfirst, xk, p):
+    """One sample of the adaptive ARD on scalars (kept in registers by the compiler).
+
+    Returns the new (z0, z1, z2, L, m, run, sprev, sig2, wf, started); see :func:`ard_step`.
+    """
     dt = p[0]
-    paper = p[1] != 0.0
     K0 = p[2]
     K1 = p[3]
-    if st[_FLAG] == 0.0:
+    Tf3 = p[24]
+    # Taylor prediction to t_k, then innovation e = s0 (eq. (3))
+    z0 = z0 + dt * z1 + 0.5 * dt * dt * z2
+    z1 = z1 + dt * z2
+    e = z0 - xk
+    if started == 0.0 and xk != xfirst:
+        started = 1.0
+        dx = xk - xfirst
+        sig2 = dx * dx
+        L = abs(dx) / Tf3
+    if started != 0.0:
+        s = 1.0 if e >= 0.0 else -1.0
+        ae = abs(e)
+        # corrections of eq. (2): lambda_0 = 2 L^(1/3), lambda_1 = 1.5 L^(1/2), lambda_2 = 1.1 L
+        phi0 = 2.0 * np.cbrt(L * ae * ae) * s + K0 * e
+        z0 -= dt * phi0
+        z1 -= dt * (1.5 * math.sqrt(L * abs(phi0)) * s + K1 * phi0)
+        z2 -= dt * 1.1 * L * s
+        # adaptation of ln L (rate r in 1/s)
+        m += p[21] * (s - m)
+        if s == sprev:
+            run += 1.0
+        else:
+            run = 1.0
+            sprev = s
+        r = p[4] * (1.0 + (p[11] - 1.0) * wf) * (abs(m) - p[5])
+        if run >= p[8]:
+            r += p[7]
+        L *= 1.0 + dt * r
+        sig2 += p[22] * (e * e - sig2)
+        if (L * Tf3) ** 2 < sig2:  # floor L >= sigma / T_f^3, without a sqrt per sample
+            L = math.sqrt(sig2) / Tf3
+        if L < p[13]:
+            L = p[13]
+        if p[14] > 0.0 and L > p[14]:
+            L = p[14]
+    # warm-up factor decays to 0 (flushed below 1e-12: subnormal floats are very slow)
+    wf *= p[23]
+    if wf < 1e-12:
+        wf = 0.0
+    return z0, z1, z2, L, m, run, sprev, sig2, wf, started
+
+
+@njit(**_NB)
+def _adaptive_run(x, st, p, out, gains):
+    """Adaptive ARD over x (N,), state st (12,) in place, out (N, 3); gains (N, 3) or empty."""
+    if st[_FLAG] == 0.0 and x.shape[0] > 0:
+        st[:] = 0.0
         st[_FLAG] = 1.0
-        st[_Z0] = xk
-        st[_Z1] = 0.0
-        st[_Z2] = 0.0
-        st[_XFIRST] = xk
+        st[_Z0] = x[0]
+        st[_XFIRST] = x[0]
         st[_WF] = 1.0
-        st[_M] = 0.0
-        st[_RUN] = 0.0
-        st[_SPREV] = 0.0
-        st[_SIG2] = 0.0
-        st[_STARTED] = 0.0
-        if paper:
-            st[_I] = 0.0
+        k0 = 1
+        out[0, 0] = x[0]
+        out[0, 1] = 0.0
+        out[0, 2] = 0.0
+        if gains.shape[0] > 0:
+            gains[0, :] = 0.0
+    else:
+        k0 = 0
+    z0, z1, z2, L = st[_Z0], st[_Z1], st[_Z2], st[_L]
+    m, run, sprev, sig2 = st[_M], st[_RUN], st[_SPREV], st[_SIG2]
+    wf, started, xfirst = st[_WF], st[_STARTED], st[_XFIRST]
+    for k in range(k0, x.shape[0]):
+        z0, z1, z2, L, m, run, sprev, sig2, wf, started = _adaptive_core(
+            z0, z1, z2, L, m, run, sprev, sig2, wf, started, xfirst, x[k], p)
+        out[k, 0] = z0
+        out[k, 1] = z1
+        out[k, 2] = z2
+        if gains.shape[0] > 0:
+            gains[k, 0] = 2.0 * np.cbrt(L)
+            gains[k, 1] = 1.5 * math.sqrt(L)
+            gains[k, 2] = 1.1 * L
+    st[_Z0], st[_Z1], st[_Z2], st[_L] = z0, z1, z2, L
+    st[_M], st[_RUN], st[_SPREV], st[_SIG2] = m, run, sprev, sig2
+    st[_WF], st[_STARTED] = wf, started
+
+
+@njit(**_NB)
+def _paper_run(x, st, p, out, gains):
+    """Eqs. (2)-(5) as printed, explicit Euler; outputs z0(t_k), z1(t_k), v1(t_k)."""
+    dt, K0, K1 = p[0], p[2], p[3]
+    for k in range(x.shape[0]):
+        xk = x[k]
+        if st[_FLAG] == 0.0:
+            st[:] = 0.0
+            st[_FLAG] = 1.0
+            st[_Z0] = xk
             st[_LAM0] = p[15]
             st[_LAM1] = p[16]
             st[_LAM2] = p[17]
-        else:
-            st[_L] = 0.0
-    if paper:
-        # eqs. (2)-(5) as printed, explicit Euler; outputs z0(t_k), z1(t_k), v1(t_k)
         s0 = st[_Z0] - xk
         sg0 = 1.0 if s0 >= 0.0 else -1.0
         v0 = -st[_LAM0] * abs(s0) ** (2.0 / 3.0) * sg0 + st[_Z1] - K0 * s0
         s1 = st[_Z1] - v0
         sg1 = 1.0 if s1 >= 0.0 else -1.0
         v1 = -st[_LAM1] * math.sqrt(abs(s1)) * sg1 - st[_LAM2] * st[_I] - K1 * s1
-        out[0] = st[_Z0]
-        out[1] = st[_Z1]
-        out[2] = v1
-        gains[0] = st[_LAM0]
-        gains[1] = st[_LAM1]
-        gains[2] = st[_LAM2]
+        out[k, 0] = st[_Z0]
+        out[k, 1] = st[_Z1]
+        out[k, 2] = v1
+        if gains.shape[0] > 0:
+            gains[k, 0] = st[_LAM0]
+            gains[k, 1] = st[_LAM1]
+            gains[k, 2] = st[_LAM2]
         st[_LAM0] += dt * p[18] * abs(s0) ** (5.0 / 3.0)
         st[_LAM1] += dt * p[19] * abs(s1) ** 1.5
         st[_LAM2] += dt * p[20] * s1 * st[_I]
         st[_I] += dt * sg1
         st[_Z0] += dt * v0
         st[_Z1] += dt * v1
-        return
-    z0 = st[_Z0]
-    z1 = st[_Z1]
-    z2 = st[_Z2]
-    # Taylor prediction to t_k
-    z0 = z0 + dt * z1 + 0.5 * dt * dt * z2
-    z1 = z1 + dt * z2
-    e = z0 - xk
-    Tf3 = p[9] ** 3
-    if st[_STARTED] == 0.0 and xk != st[_XFIRST]:
-        st[_STARTED] = 1.0
-        dx = xk - st[_XFIRST]
-        st[_SIG2] = dx * dx
-        st[_L] = abs(dx) / Tf3
-    L = st[_L]
-    if st[_STARTED] != 0.0:
-        s = 1.0 if e >= 0.0 else -1.0
-        ae = abs(e)
-        phi0 = 2.0 * np.cbrt(L) * np.cbrt(ae * ae) * s + K0 * e
-        z0 -= dt * phi0
-        z1 -= dt * (1.5 * math.sqrt(L * abs(phi0)) * s + K1 * phi0)
-        z2 -= dt * 1.1 * L * s
-        # adaptation (log-space rate r in 1/s)
-        m = st[_M] + dt / p[6] * (s - st[_M])
-        st[_M] = m
-        if s == st[_SPREV]:
-            st[_RUN] += 1.0
-        else:
-            st[_RUN] = 1.0
-            st[_SPREV] = s
-        r = p[4] * (1.0 + (p[11] - 1.0) * st[_WF]) * (abs(m) - p[5])
-        if st[_RUN] >= p[8]:
-            r += p[7]
-        L *= 1.0 + dt * r
-        sig2 = st[_SIG2] + dt / p[10] * (e * e - st[_SIG2])
-        st[_SIG2] = sig2
-        floor = math.sqrt(sig2) / Tf3
-        if L < floor:
-            L = floor
-        if L < p[13]:
-            L = p[13]
-        if p[14] > 0.0 and L > p[14]:
-            L = p[14]
-        st[_L] = L
-    st[_WF] *= 1.0 - dt / p[12]
-    st[_Z0] = z0
-    st[_Z1] = z1
-    st[_Z2] = z2
-    out[0] = z0
-    out[1] = z1
-    out[2] = z2
-    gains[0] = 2.0 * np.cbrt(L)
-    gains[1] = 1.5 * math.sqrt(L)
-    gains[2] = 1.1 * L
 
 
-@njit(cache=True)
+@njit(**_NB)
+def ard_run_gains(x, state, params, out, gains):
+    """ARD over a 1-D array (either law, by ``params[1]``); gains (N, 3) receives lambda_0..2
+    after each sample, or pass an empty (0, 3) array to skip them."""
+    if params[1] == 0.0:
+        _adaptive_run(x, state, params, out, gains)
+    else:
+        _paper_run(x, state, params, out, gains)
+
+
+@njit(**_NB)
+def ard_run(x, state, params, out):
+    """:func:`ard_step` over a 1-D array; ``out`` has shape (N, 3)."""
+    ard_run_gains(x, state, params, out, np.empty((0, 3)))
+
+
+@njit(**_NB)
 def ard_step(state, xk, params, out):
-    """One ARD sample (pure function of (state, x_k, params); state updated in place).
+    """One ARD sample: a pure function of (state, x_k, params), the state updated in place.
 
     Parameters
     ----------
     state : (12,) float64
-        Adaptive mode: [flag, z0, z1, z2, L, m, run, sign_prev, sigma^2, warm-up factor,
-        started, first sample]. Paper mode: [flag, z0, z1, I, lambda_0, lambda_1, lambda_2,
+        Adaptive law: [flag, z0, z1, z2, L, m, run, sign_prev, sigma^2, warm-up factor,
+        started, first sample]. Paper law: [flag, z0, z1, I, lambda_0, lambda_1, lambda_2,
         ...].
     xk : float
         New sample of f (unit U).
     params : float64 array
-        :meth:`ARDParams.to_array` layout: [dt, mode, K0, K1, gamma, rho, tau_m, gamma_up,
+        :meth:`ARDParams.to_array` layout: [dt, law, K0, K1, gamma, rho, tau_m, gamma_up,
         n_run, T_f, tau_sigma, warmup_factor, T_w, L_min, L_max, lambda0_init,
-        lambda1_init, lambda2_init, rate0, rate1, rate2].
+        lambda1_init, lambda2_init, rate0, rate1, rate2, dt/tau_m, dt/tau_sigma,
+        1 - dt/T_w, T_f^3].
     out : (3,) float64
         Receives the estimates of f, f', f'' at t_k (U, U/s, U/s^2).
     """
-    g = np.empty(3)
-    _ard_update(state, xk, params, out, g)
-
-
-@njit(cache=True)
-def ard_run(x, state, params, out):
-    """:func:`ard_step` over a 1-D array; ``out`` has shape (N, 3)."""
-    row = np.empty(3)
-    g = np.empty(3)
-    for k in range(x.shape[0]):
-        _ard_update(state, x[k], params, row, g)
-        out[k, 0] = row[0]
-        out[k, 1] = row[1]
-        out[k, 2] = row[2]
-
-
-@njit(cache=True)
-def ard_run_gains(x, state, params, out, gains):
-    """Like :func:`ard_run`, also writing lambda_0..2 of each sample into gains (N, 3)."""
-    row = np.empty(3)
-    g = np.empty(3)
-    for k in range(x.shape[0]):
-        _ard_update(state, x[k], params, row, g)
-        for j in range(3):
-            out[k, j] = row[j]
-            gains[k, j] = g[j]
+    xs = np.empty(1)
+    xs[0] = xk
+    o = np.empty((1, 3))
+    ard_run_gains(xs, state, params, o, np.empty((0, 3)))
+    out[0] = o[0, 0]
+    out[1] = o[0, 1]
+    out[2] = o[0, 2]
 
 
 class ARD(Differentiator):

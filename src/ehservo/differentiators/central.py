@@ -13,7 +13,7 @@ __all__ = ["CentralDifference"]
 _STATE_SIZE = 5
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, inline="always", error_model="numpy")
 def central_step(state, xk, params, out):
     """One sample of eq. (23): v[k] = (x[k] - x[k-2]) / (2 Te), a[k] = (v[k] - v[k-2]) / (2 Te).
 
@@ -44,7 +44,7 @@ def central_step(state, xk, params, out):
     state[3] = v
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def central_run(x, state, params, out):
     """Eq. (23) over a 1-D array; see :func:`central_step`. ``out`` has shape (N, order + 1)."""
     row = np.empty(out.shape[1])
