@@ -1,0 +1,255 @@
+"""Design model of the controllers, eqs. (10), (12)-(14), (19)-(20), and its linearisation.
+
+The controller's model has the state ``X = [y, v, a]`` (m, m/s, m/s^2) and
+``a' = f3(X) + g3(X) u`` (eq. (12)); chamber pressures (and pP, pT) enter as measured
+inputs. It is built from a parameter array that may differ from the simulated bench's
+(``BenchParams(...).to_array()``), so tests can give the controller wrong parameters.
+The design model uses the exact root of eq. (10), neglects the spool dynamics (as the paper
+does), the end stops, and gravity (constant, it drops out of a').
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .hydraulics import chamber_volumes, friction_dry_slope
+from .model import as_param_array
+from .params import I_B, I_BETA, I_CLEAK, I_M, I_NV, I_R, I_S, BenchParams
+
+__all__ = ["chi", "chi_nb", "f3", "f3_nb", "g3", "g3_nb", "LinearModel", "linearize"]
+
+
+@njit(cache=True, error_model="numpy")
+def _sroot(d):
+    return math.copysign(math.sqrt(abs(d)), d)
+
+
+@njit(cache=True, error_model="numpy")
+def chi_nb(p1, p2, pP, pT, u):
+    """chi_1, chi_2 of eq. (10) [Pa^1/2]; ``gamma(u) = (1 + sign(u)) / 2`` with sign(0) = +1.
+
+    Returns ``(chi_1, chi_2)`` such that ``Q1 = R chi_1 u`` (into chamber 1) and
+    ``Q2 = R chi_2 u`` (out of chamber 2), eq. (9).
+    """
+    if u >= 0.0:
+        return _sroot(pP - p1), _sroot(p2 - pT)
+    return _sroot(p1 - pT), _sroot(pP - p2)
+
+
+@njit(cache=True, error_model="numpy")
+def f3_nb(y, v, a, p1, p2, p):
+    """Drift term f3(X) [m/s^3] of eqs. (13)/(19), with friction opposing motion.
+
+    ``f3 = -(b + h'(v)) a / M - S^2 beta / M (1/V1 + 1/V2) v
+    - S beta C_leak / M (1/V1 + 1/V2) (p1 - p2)``: the friction derivative is
+    ``hdot = h'(v) a`` (NOTES.md); the last term (internal leakage) is not in the paper and
+    vanishes for ``C_leak = 0``. Inputs: position y [m], velocity v [m/s], acceleration
+    a [m/s^2], measured chamber pressures p1, p2 [Pa], parameter array p.
+    """
+    M = p[I_M]
+    S = p[I_S]
+    beta = p[I_BETA]
+    v1, v2 = chamber_volumes(y, p)
+    sig = 1.0 / v1 + 1.0 / v2
+    hdot = friction_dry_slope(v, p) * a
+    return (-p[I_B] * a - hdot - S * S * beta * sig * v
+            - S * beta * p[I_CLEAK] * sig * (p1 - p2)) / M
+
+
+@njit(cache=True, error_model="numpy")
+def g3_nb(y, p1, p2, pP, pT, u, p):
+    """Input gain g3(X) [m/s^3 per unit u] of eqs. (14)/(20): S beta / M (R chi_1/V1 + R chi_2/V2).
+
+    ``R = n_valves * R_valve`` (the two valves in parallel); ``u`` only selects the branch of
+    eq. (10) through sign(u). Inputs in m and Pa; parameter array p.
+    """
+    v1, v2 = chamber_volumes(y, p)
+    c1, c2 = chi_nb(p1, p2, pP, pT, u)
+    rt = p[I_NV] * p[I_R]
+    return p[I_S] * p[I_BETA] / p[I_M] * rt * (c1 / v1 + c2 / v2)
+
+
+@njit(cache=True, error_model="numpy")
+def _f3_loop(y, v, a, p1, p2, p, out):
+    for i in range(out.shape[0]):
+        out[i] = f3_nb(y[i], v[i], a[i], p1[i], p2[i], p)
+
+
+@njit(cache=True, error_model="numpy")
+def _g3_loop(y, p1, p2, pP, pT, u, p, out):
+    for i in range(out.shape[0]):
+        out[i] = g3_nb(y[i], p1[i], p2[i], pP[i], pT[i], u[i], p)
+
+
+def _ret(out, shape):
+    out = out.reshape(shape)
+    return float(out) if out.ndim == 0 else out
+
+
+def _split_X(X):
+    X = np.asarray(X, dtype=np.float64)
+    if X.shape[-1:] != (3,):
+        raise ValueError(f"X must have last axis 3 ([y, v, a]), got shape {X.shape}")
+    return X[..., 0], X[..., 1], X[..., 2]
+
+
+def f3(X, p1, p2, params=None):
+    """Python wrapper of :func:`f3_nb`, broadcasting.
+
+    Parameters
+    ----------
+    X : array_like (..., 3), ``[y (m), v (m/s), a (m/s^2)]``.
+    p1, p2 : array_like, measured chamber pressures [Pa], broadcast against ``X[..., 0]``.
+    params : BenchParams, dict, parameter array or None: the controller's (possibly wrong) model.
+
+    Returns
+    -------
+    float or ndarray (...), f3 [m/s^3].
+    """
+    y, v, a = _split_X(X)
+    b = np.broadcast_arrays(y, v, a, np.asarray(p1, float), np.asarray(p2, float))
+    shape = b[0].shape
+    flat = [np.ascontiguousarray(z, dtype=np.float64).ravel() for z in b]
+    out = np.empty(flat[0].shape[0])
+    _f3_loop(*flat, as_param_array(params), out)
+    return _ret(out, shape)
+
+
+def g3(X, p1, p2, pP, pT, u=1.0, params=None):
+    """Python wrapper of :func:`g3_nb`, broadcasting; ``X`` as in :func:`f3` (only y is used).
+
+    ``pP``, ``pT`` are the measured supply and tank pressures [Pa]; ``u`` selects the branch
+    of eq. (10) by its sign (default: u >= 0). Returns g3 [m/s^3 per unit u].
+    """
+    y = _split_X(X)[0]
+    b = np.broadcast_arrays(y, *(np.asarray(z, float) for z in (p1, p2, pP, pT, u)))
+    shape = b[0].shape
+    flat = [np.ascontiguousarray(z, dtype=np.float64).ravel() for z in b]
+    out = np.empty(flat[0].shape[0])
+    _g3_loop(*flat, as_param_array(params), out)
+    return _ret(out, shape)
+
+
+def chi(p1, p2, pP, pT, u=1.0):
+    """chi_1, chi_2 of eq. (10) [Pa^1/2] for scalar inputs (Python wrapper of :func:`chi_nb`)."""
+    return chi_nb(float(p1), float(p2), float(pP), float(pT), float(u))
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    """Linear model ``x' = A x + B u``, ``y = C x + D u`` about an operating point.
+
+    Attributes
+    ----------
+    A, B, C, D : ndarrays (n, n), (n, 1), (1, n), (1, 1); deviation variables, SI units.
+    state_names : tuple of str, the state layout.
+    x_op : (6,) ndarray, operating point as a full plant state [y, v, p1, p2, xs, vs].
+    u_op : float, input holding the operating point (0 without leakage).
+    a1, a2, b0 : floats, Brunovsky-ready coefficients of ``y''' = -a1 y'' - a2 y' + b0 u``
+        [1/s, 1/s^2, m/s^3 per unit u] (the third-order design model).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    state_names: tuple
+    x_op: np.ndarray
+    u_op: float
+    a1: float
+    a2: float
+    b0: float
+
+    def to_statespace(self):
+        """The model as a ``control.StateSpace`` (needs python-control, imported lazily)."""
+        try:
+            import control
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise ImportError("to_statespace() needs python-control: pip install control") from exc
+        return control.ss(self.A, self.B, self.C, self.D, states=list(self.state_names),
+                          inputs=["u"], outputs=["y"])
+
+
+def linearize(params=None, y0=0.0, form="yva", include_valve=False, dry_friction=False,
+              u_sign=1.0):
+    """Linearise the actuator at ``(y0, v = 0, balanced pressures)``.
+
+    Operating point: ``S (p1 - p2) = -M g_y`` (pressures hold gravity),
+    ``p1 + p2 = pP + pT`` (symmetric zero-lap valve at null), ``u_op`` balancing the leakage.
+
+    Parameters
+    ----------
+    params : BenchParams, dict, parameter array or None (paper bench).
+    y0 : float, position from mid-stroke [m].
+    form : {"yva", "pressure"}
+        ``"yva"``: states [y, v, a], ``A = [[0,1,0],[0,0,1],[0,-a2,-a1]]``, ``B = [0,0,b0]``
+        (linearised eq. (12)-(14); exact for the y-response when C_leak = 0).
+        ``"pressure"``: states [y, v, p1, p2] (plus [xs, vs] if ``include_valve``).
+    include_valve : bool, append the linear spool model (``form="pressure"`` only).
+    dry_friction : bool
+        Include the slope h'(0) = F_S / v_tanh of the smoothed dry friction in the damping.
+        Default False: that slope only describes the presliding regime below v_tanh and would
+        dominate a1; in motion the dry friction is a near-constant force.
+    u_sign : float, branch of eq. (10) used for the flow gain (sign(0) = +1 by eq. (4)).
+
+    Returns
+    -------
+    LinearModel
+    """
+    p = params if isinstance(params, BenchParams) else BenchParams.from_array(
+        as_param_array(params))
+    arr = p.to_array()
+    M, S, beta = p.M, p.S, p.beta
+    dp = -M * p.g_y / S
+    pm = 0.5 * (p.pP + p.pT)
+    p1, p2 = pm + 0.5 * dp, pm - 0.5 * dp
+    V1, V2 = chamber_volumes(float(y0), arr)
+    rt = p.R_total
+    sgn = 1.0 if u_sign >= 0 else -1.0
+    c1, c2 = chi_nb(p1, p2, p.pP, p.pT, sgn)
+    # u_op: Q1 = Q2 = C_leak dp (balanced pressures make both equations agree)
+    u_op = p.C_leak * dp / (rt * c1) if c1 != 0.0 else 0.0
+    kq1, kq2 = rt * c1, rt * c2
+    # dQ1/dp1 and dQ2/dp2 at u_op (zero without leakage)
+    kp1 = -rt * u_op / (2.0 * math.sqrt(abs(p.pP - p1) if sgn > 0 else abs(p1 - p.pT)))
+    kp1 = kp1 if sgn > 0 else -kp1
+    kp2 = rt * u_op / (2.0 * math.sqrt(abs(p2 - p.pT) if sgn > 0 else abs(p.pP - p2)))
+    kp2 = kp2 if sgn > 0 else -kp2
+    c = p.b + (float(friction_dry_slope(0.0, arr)) if dry_friction else 0.0)
+    cl = p.C_leak
+    sig = 1.0 / V1 + 1.0 / V2
+    a1 = c / M + beta * cl * sig
+    a2 = S * S * beta * sig / M + beta * cl * sig * c / M
+    b0 = S * beta / M * (kq1 / V1 + kq2 / V2)
+    x_op = np.array([y0, 0.0, p1, p2, u_op, 0.0])
+    if form == "yva":
+        A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, -a2, -a1]])
+        B = np.array([[0.0], [0.0], [b0]])
+        names = ("y", "v", "a")
+    elif form == "pressure":
+        A = np.array([
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, -c / M, S / M, -S / M],
+            [0.0, -beta * S / V1, beta / V1 * (kp1 - cl), beta * cl / V1],
+            [0.0, beta * S / V2, beta * cl / V2, -beta / V2 * (kp2 + cl)],
+        ])
+        B = np.array([[0.0], [0.0], [beta * kq1 / V1], [-beta * kq2 / V2]])
+        names = ("y", "v", "p1", "p2")
+        if include_valve:
+            w, z = p.omega_v, p.zeta_v
+            A = np.block([[A, np.hstack([B, np.zeros((4, 1))])],
+                          [np.zeros((2, 4)), np.array([[0.0, 1.0], [-w * w, -2 * z * w]])]])
+            B = np.array([[0.0], [0.0], [0.0], [0.0], [0.0], [w * w]])
+            names = names + ("xs", "vs")
+    else:
+        raise ValueError(f"form must be 'yva' or 'pressure', got {form!r}")
+    if include_valve and form != "pressure":
+        raise ValueError("include_valve=True needs form='pressure'")
+    C = np.zeros((1, A.shape[0]))
+    C[0, 0] = 1.0
+    return LinearModel(A, B, C, np.zeros((1, 1)), names, x_op, float(u_op), float(a1),
+                       float(a2), float(b0))

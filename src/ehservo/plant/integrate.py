@@ -1,0 +1,117 @@
+"""Fixed-step integration of the bench plant: classic RK4, sub-steps inside each ZOH interval.
+
+The closed loop (1 kHz) calls :func:`advance` once per tick from numba::
+
+    p = BenchParams().to_array()
+    x = rest_state()                         # (6,) float64
+    for k in range(n):                       # inside an @njit loop
+        u = controller(...)                  # held constant over the tick (ZOH)
+        advance(x, u, 1e-3, 20, p)           # x updated in place to t + 1 ms
+
+Default: 20 sub-steps per 1 ms (h = 50 us, about 0.3 rad per step at the 1 kHz spool mode);
+halving h changes a 10 s trajectory by well under 1 um (tests/plant/test_integrate.py).
+Do not go below about 16 sub-steps: at the end stops the regularised orifice of the small
+chamber has an eigenvalue near -4.7e4 1/s, and RK4 is stable only for |lambda| h < 2.78.
+Kernels use ``error_model="numpy"`` (no zero-division checks; all divisors are validated
+parameters or floored volumes), which makes them about 20 % faster.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .model import N_STATES, as_param_array, rhs_scalar
+from .params import I_PMIN, I_PP
+
+__all__ = ["DEFAULT_SUBSTEPS", "advance", "integrate", "integrate_nb"]
+
+DEFAULT_SUBSTEPS = 20
+
+
+@njit(cache=True, error_model="numpy")
+def advance(x, u, dt, n_sub, p):
+    """Integrate the plant over one zero-order-hold interval, in place.
+
+    Parameters
+    ----------
+    x : (6,) float64 ndarray, state ``[y, v, p1, p2, xs, vs]`` (SI); overwritten with the
+        state at ``t + dt``.
+    u : float, valve input held over the interval (normalised; saturated to [-1, 1]).
+    dt : float, interval [s] (1e-3 for the 1 kHz loop).
+    n_sub : int, number of RK4 sub-steps (step ``dt / n_sub``).
+    p : (N_PARAMS,) float64 parameter array (``BenchParams.to_array()``).
+
+    Returns
+    -------
+    x : the same array (for chaining). After each sub-step p1, p2 are clamped to
+    ``[p_min, pP]``.
+    """
+    h = dt / n_sub
+    h2 = 0.5 * h
+    h6 = h / 6.0
+    pmin = p[I_PMIN]
+    pP = p[I_PP]
+    y, v, p1, p2, xs, vs = x[0], x[1], x[2], x[3], x[4], x[5]
+    for _ in range(n_sub):
+        a0, a1, a2, a3, a4, a5 = rhs_scalar(y, v, p1, p2, xs, vs, u, p)
+        b0, b1, b2, b3, b4, b5 = rhs_scalar(
+            y + h2 * a0, v + h2 * a1, p1 + h2 * a2, p2 + h2 * a3, xs + h2 * a4, vs + h2 * a5, u, p
+        )
+        c0, c1, c2, c3, c4, c5 = rhs_scalar(
+            y + h2 * b0, v + h2 * b1, p1 + h2 * b2, p2 + h2 * b3, xs + h2 * b4, vs + h2 * b5, u, p
+        )
+        d0, d1, d2, d3, d4, d5 = rhs_scalar(
+            y + h * c0, v + h * c1, p1 + h * c2, p2 + h * c3, xs + h * c4, vs + h * c5, u, p
+        )
+        y += h6 * (a0 + 2.0 * (b0 + c0) + d0)
+        v += h6 * (a1 + 2.0 * (b1 + c1) + d1)
+        p1 += h6 * (a2 + 2.0 * (b2 + c2) + d2)
+        p2 += h6 * (a3 + 2.0 * (b3 + c3) + d3)
+        xs += h6 * (a4 + 2.0 * (b4 + c4) + d4)
+        vs += h6 * (a5 + 2.0 * (b5 + c5) + d5)
+        p1 = min(max(p1, pmin), pP)
+        p2 = min(max(p2, pmin), pP)
+    x[0], x[1], x[2], x[3], x[4], x[5] = y, v, p1, p2, xs, vs
+    return x
+
+
+@njit(cache=True, error_model="numpy")
+def integrate_nb(x0, u_seq, dt, n_sub, p, out):
+    """numba kernel of :func:`integrate`: ``out`` (N+1, 6) receives the states at the ticks."""
+    x = x0.copy()
+    for j in range(x.shape[0]):
+        out[0, j] = x[j]
+    for k in range(u_seq.shape[0]):
+        advance(x, u_seq[k], dt, n_sub, p)
+        for j in range(x.shape[0]):
+            out[k + 1, j] = x[j]
+
+
+def integrate(x0, u_sequence, dt_control=1e-3, substeps=DEFAULT_SUBSTEPS, params=None):
+    """Simulate the plant under a zero-order-hold input sequence.
+
+    Parameters
+    ----------
+    x0 : (6,) array_like, initial state ``[y, v, p1, p2, xs, vs]`` (SI).
+    u_sequence : (N,) array_like, valve input per control interval (normalised).
+    dt_control : float, control period [s] (ZOH interval).
+    substeps : int, RK4 sub-steps per interval.
+    params : BenchParams, dict, parameter array or None (paper bench).
+
+    Returns
+    -------
+    (N + 1, 6) float64 ndarray: state at ``t_k = k dt_control``, ``k = 0..N`` (row 0 = x0).
+    """
+    p = as_param_array(params)
+    x0 = np.ascontiguousarray(x0, dtype=np.float64)
+    if x0.shape != (N_STATES,):
+        raise ValueError(f"x0 must have shape ({N_STATES},), got {x0.shape}")
+    u = np.ascontiguousarray(u_sequence, dtype=np.float64).reshape(-1)
+    if int(substeps) < 1:
+        raise ValueError(f"substeps must be >= 1, got {substeps!r}")
+    if not dt_control > 0:
+        raise ValueError(f"dt_control must be > 0, got {dt_control!r}")
+    out = np.empty((u.shape[0] + 1, N_STATES))
+    integrate_nb(x0, u, float(dt_control), int(substeps), p, out)
+    return out

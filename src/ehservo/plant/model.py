@@ -1,0 +1,136 @@
+"""Right-hand side of the bench plant (what the simulation integrates).
+
+State vector ``x`` (shape (6,), SI):
+
+====  =====  ===========================================================
+ idx  name   meaning
+====  =====  ===========================================================
+ 0    y      piston position from mid-stroke [m], positive up
+ 1    v      velocity [m/s]
+ 2    p1     chamber-1 pressure, absolute [Pa] (chamber 1 grows with y)
+ 3    p2     chamber-2 pressure, absolute [Pa]
+ 4    xs     normalised spool opening of the (identical) valves [-]
+ 5    vs     spool velocity [1/s]
+====  =====  ===========================================================
+
+Equations: eq. (7) with friction opposing motion and end stops,
+``M v' = S (p1 - p2) - h(v) - b v + M g_y + F_stop(y, v)``; eqs. (9)-(10) with a regularised
+root; eq. (15); ``p1' = beta/V1 (Q1 - S v - Q_L)``, ``p2' = beta/V2 (-Q2 + S v + Q_L)`` with
+``Q_L = C_leak (p1 - p2)``. Pressures are kept in ``[p_min, pP]``: the derivative is made
+one-sided at the bounds here and the integrator clamps the state after each step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .hydraulics import (
+    chamber_volumes,
+    friction_total,
+    spool_accel,
+    stop_force,
+    valve_flows,
+)
+from .params import I_BETA, I_CLEAK, I_GY, I_M, I_PMIN, I_PP, I_S, N_PARAMS, BenchParams
+
+__all__ = ["STATE_NAMES", "N_STATES", "rhs", "rhs_scalar", "rhs_array", "as_param_array",
+           "rest_state"]
+
+STATE_NAMES = ("y", "v", "p1", "p2", "xs", "vs")
+N_STATES = 6
+
+
+@njit(cache=True, error_model="numpy")
+def rhs_scalar(y, v, p1, p2, xs, vs, u, p):
+    """Plant derivatives as a tuple of 6 floats (no allocation; for numba callers).
+
+    Parameters
+    ----------
+    y, v, p1, p2, xs, vs : float, the state (see module docstring), SI.
+    u : float, valve input, normalised, saturated to [-1, 1].
+    p : (N_PARAMS,) float64 parameter array.
+
+    Returns
+    -------
+    (dy [m/s], dv [m/s^2], dp1 [Pa/s], dp2 [Pa/s], dxs [1/s], dvs [1/s^2])
+    """
+    M = p[I_M]
+    S = p[I_S]
+    beta = p[I_BETA]
+    q1, q2 = valve_flows(xs, p1, p2, p)
+    ql = p[I_CLEAK] * (p1 - p2)
+    v1, v2 = chamber_volumes(y, p)
+    dp1 = beta / v1 * (q1 - S * v - ql)
+    dp2 = beta / v2 * (-q2 + S * v + ql)
+    # one-sided derivatives keep p in [p_min, pP] (cavitation floor / supply ceiling)
+    pmin = p[I_PMIN]
+    pP = p[I_PP]
+    if (p1 <= pmin and dp1 < 0.0) or (p1 >= pP and dp1 > 0.0):
+        dp1 = 0.0
+    if (p2 <= pmin and dp2 < 0.0) or (p2 >= pP and dp2 > 0.0):
+        dp2 = 0.0
+    force = S * (p1 - p2) - friction_total(v, p) + M * p[I_GY] + stop_force(y, v, p)
+    return v, force / M, dp1, dp2, vs, spool_accel(xs, vs, u, p)
+
+
+@njit(cache=True, error_model="numpy")
+def rhs_array(x, u, p, dx):
+    """Array form of :func:`rhs_scalar`: writes dx/dt of ``x`` (6,) into ``dx`` (6,)."""
+    r = rhs_scalar(x[0], x[1], x[2], x[3], x[4], x[5], u, p)
+    for i in range(6):
+        dx[i] = r[i]
+
+
+def as_param_array(params):
+    """Return the float64 parameter array for ``params``.
+
+    ``params`` may be None (paper bench), a :class:`BenchParams`, a dict of field overrides
+    (python-control passes dicts), or an array already laid out as ``BenchParams.to_array()``.
+    """
+    if params is None:
+        return BenchParams().to_array()
+    if isinstance(params, BenchParams):
+        return params.to_array()
+    if isinstance(params, dict):
+        return BenchParams(**params).to_array()
+    arr = np.ascontiguousarray(params, dtype=np.float64)
+    if arr.shape != (N_PARAMS,):
+        raise ValueError(f"parameter array must have shape ({N_PARAMS},), got {arr.shape}")
+    return arr
+
+
+def rhs(t, x, u, params=None):
+    """Plant dynamics dx/dt in python-control style (``updfcn(t, x, u, params)``).
+
+    Parameters
+    ----------
+    t : float, time [s] (unused: the plant is time invariant).
+    x : (6,) array_like, state ``[y, v, p1, p2, xs, vs]`` (see module docstring).
+    u : float or (1,) array_like, valve input, normalised, saturated to [-1, 1].
+    params : BenchParams, dict, (N_PARAMS,) array or None (paper bench).
+
+    Returns
+    -------
+    (6,) ndarray, dx/dt [m/s, m/s^2, Pa/s, Pa/s, 1/s, 1/s^2].
+    """
+    p = as_param_array(params)
+    x = np.asarray(x, dtype=np.float64)
+    if x.shape != (N_STATES,):
+        raise ValueError(f"state must have shape ({N_STATES},), got {x.shape}")
+    uu = float(np.asarray(u, dtype=np.float64).reshape(-1)[0])
+    return np.array(rhs_scalar(x[0], x[1], x[2], x[3], x[4], x[5], uu, p))
+
+
+def rest_state(params=None, y=0.0):
+    """State at rest at ``y`` [m] with balanced pressures holding gravity, spool closed.
+
+    ``p1 + p2 = pP + pT`` and ``S (p1 - p2) = -M g_y`` (u = 0 keeps this equilibrium
+    without leakage). Returns a (6,) float64 array.
+    """
+    p = BenchParams() if params is None else params
+    if not isinstance(p, BenchParams):
+        p = BenchParams.from_array(as_param_array(p))
+    dp = -p.M * p.g_y / p.S
+    pm = 0.5 * (p.pP + p.pT)
+    return np.array([y, 0.0, pm + 0.5 * dp, pm - 0.5 * dp, 0.0, 0.0])

@@ -1,0 +1,214 @@
+"""Bench parameters of the electrohydraulic actuator (paper section 3, Table 1), SI units.
+
+The numba kernels take the parameters as a float64 array, ``BenchParams.to_array()``, whose
+layout is given by the index constants below (``I_M``, ``I_S``, ...) and ``PARAM_NAMES``.
+
+Position convention: ``y`` is measured from mid-stroke (``y = 0`` in eq. (15)), positive up;
+the stroke is ``|y| <= l / 2``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+
+import numpy as np
+
+__all__ = [
+    "PARAM_NAMES",
+    "N_PARAMS",
+    "BenchParams",
+    "dead_volume_for_frequency",
+    "natural_frequency",
+]
+
+#: Piston 50 mm, rod 30 mm (paper, Table 1): annular area [m^2].
+S_PAPER = math.pi / 4.0 * (0.05**2 - 0.03**2)
+#: Moving mass [kg] (paper, Table 1).
+M_PAPER = 5.9
+#: Stroke [m]: our choice, the LVDT range of 330 mm (section 5); the 50 mm move is then
+#: 15 % of the stroke, which is what the printed "0.15 %" must mean.
+L_DEFAULT = 0.33
+#: Flow coefficient per valve [m^3 s^-1 Pa^-1/2]: MOOG rating 19 l/min at 70 bar total drop,
+#: i.e. 35 bar per metering land: R = 3.167e-4 / sqrt(35e5) = 1.693e-7 (NOTES.md rounds 1.69e-7).
+R_VALVE = 19e-3 / 60.0 / math.sqrt(35e5)
+#: Effective bulk modulus [Pa]: typical 0.7e9-1.4e9. With y = 30 mm from mid-stroke the
+#: 285 Hz figure needs beta > 1.2e9 (beta = 1.2e9 gives V_D ~ 0), so the top of the range.
+BETA_DEFAULT = 1.4e9
+#: The paper's "dynamics of the actuator around 30 mm" [Hz] and the position [m] we take it
+#: at (from mid-stroke, eq. (15) coordinates).
+F_HYD_PAPER = 285.0
+Y_HYD_PAPER = 0.03
+
+
+def dead_volume_for_frequency(f_hz, y, *, beta, S, M, l):
+    """Dead volume V_D [m^3] per chamber giving the hydraulic natural frequency ``f_hz`` at ``y``.
+
+    Solves ``(2 pi f)^2 = beta S^2 / M (1/V1(y) + 1/V2(y))`` with eq. (15),
+    ``V1,2 = V0 +- S y``, ``V0 = V_D + S l / 2``: with ``Sig = (2 pi f)^2 M / (beta S^2)``,
+    ``V0 = (1 + sqrt(1 + Sig^2 (S y)^2)) / Sig``.
+
+    Parameters
+    ----------
+    f_hz : float, natural frequency [Hz].
+    y : float, position from mid-stroke [m].
+    beta : float, bulk modulus [Pa]. S : float, area [m^2]. M : float, mass [kg].
+    l : float, stroke [m].
+
+    Raises
+    ------
+    ValueError
+        If no positive dead volume achieves ``f_hz`` (beta too low or stroke too long).
+    """
+    sig = (2.0 * math.pi * f_hz) ** 2 * M / (beta * S * S)
+    sy = S * y
+    v0 = (1.0 + math.sqrt(1.0 + sig * sig * sy * sy)) / sig
+    v_d = v0 - S * l / 2.0
+    if v_d <= 0.0:
+        raise ValueError(
+            f"no positive dead volume gives {f_hz} Hz at y={y} m with beta={beta} Pa "
+            f"(V0 would be {v0:.4g} m^3 < S l / 2 = {S * l / 2:.4g} m^3); raise beta"
+        )
+    return v_d
+
+
+#: Dead volume per chamber [m^3], computed (not guessed) so that the default bench has
+#: 285 Hz at y = 30 mm: 3.23e-5 m^3 = 32 cm^3 (valve ports, block passages, piping).
+V_D_DEFAULT = dead_volume_for_frequency(
+    F_HYD_PAPER, Y_HYD_PAPER, beta=BETA_DEFAULT, S=S_PAPER, M=M_PAPER, l=L_DEFAULT
+)
+
+
+@dataclass(frozen=True)
+class BenchParams:
+    """Physical and numerical parameters of the bench (SI units; absolute pressures).
+
+    Every field is validated in ``__post_init__``; bad values raise ``ValueError`` naming the
+    field. Use ``dataclasses.replace(p, beta=1.2e9)`` or ``BenchParams(beta=1.2e9)`` to
+    override, and :meth:`with_natural_frequency` to recompute ``V_D`` for another beta.
+    """
+
+    M: float = M_PAPER  # moving mass [kg]; paper Table 1
+    S: float = S_PAPER  # annular piston area [m^2]; paper Table 1, pi/4 (0.05^2 - 0.03^2)
+    l: float = L_DEFAULT  # stroke [m]; choice = LVDT range 330 mm (paper sec. 5)
+    beta: float = BETA_DEFAULT  # effective bulk modulus [Pa]; typical value, range 0.7e9-1.4e9
+    V_D: float = V_D_DEFAULT  # dead volume per chamber [m^3]; computed: 285 Hz at y = 30 mm
+    R: float = R_VALVE  # per valve [m^3 s^-1 Pa^-1/2]; datasheet: 19 l/min @ 35 bar/land
+    n_valves: int = 2  # identical valves in parallel, same input [-]; paper sec. 3
+    pP: float = 71e5  # supply, absolute [Pa]; typical (70 bar gauge), range 70-210 bar
+    pT: float = 1e5  # tank pressure, absolute [Pa]; typical value, about 1 bar
+    p_min: float = 0.1e5  # cavitation floor, absolute [Pa]; typical value, range 0.01-0.3 bar
+    p_reg: float = 1e5  # sqrt regularisation (laminar transition) [Pa]; numerical, range 0.3-3 bar
+    C_leak: float = 0.0  # leakage 1 -> 2 [m^3 s^-1 Pa^-1]; optional, typical 0-1e-12
+    F_C: float = 40.0  # Coulomb friction [N]; typical, range 20-200 N (paper: 'low')
+    F_S: float = 60.0  # static (breakaway) friction [N]; typical value, range F_C..2 F_C
+    v_s: float = 0.01  # Stribeck velocity [m/s]; typical value, range 0.005-0.05
+    v_tanh: float = 1e-3  # tanh smoothing velocity of sign(v) [m/s]; numerical, range 1e-4..5e-3
+    b: float = 300.0  # viscous friction [N s m^-1]; typical value, range 100-2000
+    g_y: float = -9.81  # gravity along +y [m s^-2]; paper eq. (7) -M g: vertical bench, y up
+    omega_v: float = 2 * math.pi * 1000.0  # spool natural frequency [rad/s]; paper: 1 kHz at 5 %
+    zeta_v: float = 0.7  # spool damping ratio [-]; typical value, range 0.5-0.9
+    rate_v: float = 2000.0  # spool rate limit [1/s, full openings per s]; typical, ~300 Hz at 100 %
+    k_stop: float = 1e7  # end-stop stiffness beyond |y| = l/2 [N/m]; numerical choice
+    c_stop: float = 1e4  # end-stop damping [N s m^-1]; numerical choice (~0.65 of critical)
+
+    def __post_init__(self):
+        positive = (
+            "M S l beta V_D R n_valves pP pT p_reg v_s v_tanh omega_v zeta_v rate_v".split()
+        )
+        nonneg = "p_min C_leak F_C F_S b k_stop c_stop".split()
+        for f in fields(self):
+            val = getattr(self, f.name)
+            if isinstance(val, bool) or not isinstance(val, (int, float, np.floating, np.integer)):
+                raise ValueError(f"BenchParams.{f.name} must be a real number, got {val!r}")
+            if not math.isfinite(val):
+                raise ValueError(f"BenchParams.{f.name} must be finite, got {val!r}")
+        for name in positive:
+            if getattr(self, name) <= 0:
+                raise ValueError(f"BenchParams.{name} must be > 0, got {getattr(self, name)!r}")
+        for name in nonneg:
+            if getattr(self, name) < 0:
+                raise ValueError(f"BenchParams.{name} must be >= 0, got {getattr(self, name)!r}")
+        if int(self.n_valves) != self.n_valves:
+            raise ValueError(f"BenchParams.n_valves must be an integer, got {self.n_valves!r}")
+        if not self.p_min < self.pT:
+            raise ValueError(f"BenchParams.p_min must be < pT, got {self.p_min!r} >= {self.pT!r}")
+        if not self.pT < self.pP:
+            raise ValueError(f"BenchParams.pP must be > pT, got {self.pP!r} <= {self.pT!r}")
+
+    # ---- derived quantities -------------------------------------------------------------
+    @property
+    def V0(self):
+        """Chamber volume at mid-stroke [m^3], eq. (15): ``V0 = V_D + S l / 2``."""
+        return self.V_D + self.S * self.l / 2.0
+
+    @property
+    def R_total(self):
+        """Flow coefficient of the valves together [m^3 s^-1 Pa^-1/2]: the paper's R of eq. (9)."""
+        return self.n_valves * self.R
+
+    def volumes(self, y):
+        """Chamber volumes ``(V1, V2)`` [m^3] at position ``y`` [m], eq. (15)."""
+        return self.V0 + self.S * np.asarray(y), self.V0 - self.S * np.asarray(y)
+
+    def to_array(self):
+        """Parameters as a float64 array of shape ``(N_PARAMS,)``, layout ``PARAM_NAMES``."""
+        return np.array([float(getattr(self, n)) for n in PARAM_NAMES], dtype=np.float64)
+
+    @classmethod
+    def from_array(cls, arr):
+        """Inverse of :meth:`to_array`."""
+        arr = np.asarray(arr, dtype=np.float64)
+        if arr.shape != (N_PARAMS,):
+            raise ValueError(f"parameter array must have shape ({N_PARAMS},), got {arr.shape}")
+        kw = {n: float(x) for n, x in zip(PARAM_NAMES, arr, strict=True)}
+        kw["n_valves"] = int(round(kw["n_valves"]))
+        return cls(**kw)
+
+    def as_dict(self):
+        """Fields as a plain dict (SI units)."""
+        return asdict(self)
+
+    def replace(self, **changes):
+        """Copy with some fields changed (validated)."""
+        return replace(self, **changes)
+
+    @classmethod
+    def with_natural_frequency(cls, f_hz=F_HYD_PAPER, y=Y_HYD_PAPER, **overrides):
+        """Parameters with ``V_D`` recomputed so that ``natural_frequency(p, y) == f_hz``.
+
+        Parameters
+        ----------
+        f_hz : float, target natural frequency [Hz] (paper: 285 Hz).
+        y : float, position from mid-stroke [m] (paper: 30 mm).
+        **overrides : other fields (``V_D`` may not be given).
+        """
+        if "V_D" in overrides:
+            raise ValueError("BenchParams.V_D is computed by with_natural_frequency; omit it")
+        base = cls(**overrides)
+        v_d = dead_volume_for_frequency(f_hz, y, beta=base.beta, S=base.S, M=base.M, l=base.l)
+        return replace(base, V_D=v_d)
+
+
+#: Layout of ``BenchParams.to_array()``: ``arr[i]`` is the field ``PARAM_NAMES[i]``.
+PARAM_NAMES = tuple(f.name for f in fields(BenchParams))
+N_PARAMS = len(PARAM_NAMES)
+
+# index constants for the numba kernels (kept in sync with the dataclass field order)
+(
+    I_M, I_S, I_L, I_BETA, I_VD, I_R, I_NV, I_PP, I_PT, I_PMIN, I_PREG, I_CLEAK, I_FC, I_FS,
+    I_VS, I_VTANH, I_B, I_GY, I_WV, I_ZV, I_RV, I_KSTOP, I_CSTOP,
+) = range(N_PARAMS)  # fmt: skip
+
+
+def natural_frequency(params=None, y=Y_HYD_PAPER):
+    """Hydraulic natural frequency [Hz] at position ``y`` [m] (from mid-stroke).
+
+    ``f = sqrt(beta S^2 / M (1/V1(y) + 1/V2(y))) / (2 pi)`` with eq. (15); the third row of
+    eq. (13) (spring term) over ``M``. Accepts scalar or array ``y`` (same shape out).
+    """
+    p = BenchParams() if params is None else params
+    v1, v2 = p.volumes(y)
+    w2 = p.beta * p.S**2 / p.M * (1.0 / v1 + 1.0 / v2)
+    f = np.sqrt(w2) / (2.0 * math.pi)
+    return float(f) if np.ndim(f) == 0 else f

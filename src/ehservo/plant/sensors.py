@@ -1,0 +1,114 @@
+"""Sensors of the bench (paper section 5): LVDT position and four pressure transducers.
+
+Each reading = true value + noise, clipped to the sensor range, then quantised by the
+16-bit ADC of the dSPACE 1104 over that range. Noise is either bounded (``"uniform"``, the
+default: each reading is off by at most ``accuracy * full_scale``, the interpretation of
+the accuracy class the differentiators' bounded-noise assumption eq. (1) needs) or
+``"gaussian"`` (standard deviation = the same bound / 3). Seeded numpy Generator: the same
+seed gives the same readings.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .params import BenchParams
+
+__all__ = ["SensorParams", "Sensors"]
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """Sensor ranges and accuracies (SI units; pressures absolute)."""
+
+    y_range: float = 0.33  # LVDT measuring range [m], centred on mid-stroke; paper sec. 5
+    # LVDT noise bound [m]; typical value (~2 LSB, as in the differentiator acceptance tests),
+    # range 1e-6..5e-5
+    y_noise: float = 10e-6
+    adc_bits: int = 16  # ADC resolution [bit]; dSPACE DS1104 datasheet (LSB 5.0 um on 330 mm)
+    p_fs: float = 100e5  # chamber sensors full scale [Pa]; choice: 0-100 bar for pP = 71 bar abs
+    p_acc: float = 0.001  # chamber accuracy [fraction of FS]; paper sec. 5 (0.1 %)
+    pP_fs: float = 100e5  # supply sensor full scale [Pa]; choice, 0-100 bar
+    pP_acc: float = 0.0015  # supply accuracy [fraction of FS]; paper sec. 5 (0.15 %)
+    pT_fs: float = 10e5  # tank sensor full scale [Pa]; choice, 0-10 bar
+    pT_acc: float = 0.0025  # tank accuracy [fraction of FS]; paper sec. 5 (0.25 %)
+    noise: str = "uniform"  # "uniform" (bounded) or "gaussian" (sigma = bound / 3)
+
+    def __post_init__(self):
+        for name in ("y_range", "adc_bits", "p_fs", "pP_fs", "pT_fs"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"SensorParams.{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("y_noise", "p_acc", "pP_acc", "pT_acc"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"SensorParams.{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.noise not in ("uniform", "gaussian"):
+            raise ValueError(f"SensorParams.noise must be 'uniform' or 'gaussian', "
+                             f"got {self.noise!r}")
+
+    @property
+    def y_lsb(self):
+        """LVDT quantisation step [m]: ``y_range / 2**adc_bits`` (5.04 um by default)."""
+        return self.y_range / 2**self.adc_bits
+
+
+class Sensors:
+    """Seeded sensor models: ``Sensors(params, seed).read(y, p1, p2)``.
+
+    Parameters
+    ----------
+    params : BenchParams or None, the bench (true supply and tank pressures pP, pT) [Pa].
+    seed : int, numpy Generator, or None: random source; an int repeats runs exactly.
+    sensor_params : SensorParams or None (defaults above).
+    """
+
+    def __init__(self, params=None, seed=0, sensor_params=None):
+        self.params = BenchParams() if params is None else params
+        self.sp = SensorParams() if sensor_params is None else sensor_params
+        self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+
+    def _noise(self, bound, shape):
+        if bound == 0.0:
+            return np.zeros(shape)
+        if self.sp.noise == "uniform":
+            return self.rng.uniform(-bound, bound, shape)
+        return self.rng.normal(0.0, bound / 3.0, shape)
+
+    def _adc(self, x, lo, hi):
+        lsb = (hi - lo) / 2**self.sp.adc_bits
+        x = np.clip(x, lo, hi)
+        code = np.minimum(np.round((x - lo) / lsb), 2**self.sp.adc_bits - 1)
+        return lo + code * lsb
+
+    def read_all(self, y, p1, p2, pP=None, pT=None):
+        """Vectorised readings.
+
+        Parameters
+        ----------
+        y : array_like (N,) or scalar, true position from mid-stroke [m].
+        p1, p2 : array_like, true chamber pressures [Pa] (broadcast with y).
+        pP, pT : array_like or None, true supply / tank pressures [Pa] (default: the bench's).
+
+        Returns
+        -------
+        (y_meas [m], p1_meas, p2_meas, pP_meas, pT_meas [Pa]): arrays of the broadcast shape.
+        Reading order of the random draws: y, p1, p2, pP, pT for the whole block.
+        """
+        sp = self.sp
+        pP = self.params.pP if pP is None else pP
+        pT = self.params.pT if pT is None else pT
+        y, p1, p2, pP, pT = np.broadcast_arrays(*(np.asarray(z, dtype=np.float64)
+                                                  for z in (y, p1, p2, pP, pT)))
+        sh = y.shape
+        half = 0.5 * sp.y_range
+        ym = self._adc(y + self._noise(sp.y_noise, sh), -half, half)
+        p1m = self._adc(p1 + self._noise(sp.p_acc * sp.p_fs, sh), 0.0, sp.p_fs)
+        p2m = self._adc(p2 + self._noise(sp.p_acc * sp.p_fs, sh), 0.0, sp.p_fs)
+        pPm = self._adc(pP + self._noise(sp.pP_acc * sp.pP_fs, sh), 0.0, sp.pP_fs)
+        pTm = self._adc(pT + self._noise(sp.pT_acc * sp.pT_fs, sh), 0.0, sp.pT_fs)
+        return ym, p1m, p2m, pPm, pTm
+
+    def read(self, y, p1, p2, pP=None, pT=None):
+        """One sample: like :meth:`read_all` for scalars, returns a tuple of 5 floats [m, Pa]."""
+        return tuple(float(z) for z in self.read_all(y, p1, p2, pP, pT))
