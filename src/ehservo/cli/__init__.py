@@ -1,0 +1,29 @@
+"""The ``ehservo`` command line (console script ``ehservo = "ehservo.cli:main"``).
+
+Each subcommand lives in its own module of this package and is registered below; adding one
+is two lines (an import and ``main.add_command``).
+"""
+
+from __future__ import annotations
+
+import click
+
+from .. import __version__
+
+__all__ = ["main"]
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, "-V", "--version", prog_name="ehservo")
+def main():
+    """ehservo: position control of electrohydraulic servo-actuators with few sensors.
+
+    Units are SI throughout (s, and the signal's own unit U for positions, U/s, U/s^2 for
+    their derivatives). Run ``ehservo COMMAND --help`` for the options of a command.
+    """
+
+
+# --- subcommands: one import + one add_command each -----------------------------------------
+from .diff import diff  # noqa: E402
+
+main.add_command(diff)

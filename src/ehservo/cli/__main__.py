@@ -1,0 +1,5 @@
+"""``python -m ehservo.cli`` runs the ``ehservo`` command line."""
+
+from . import main
+
+main(prog_name="ehservo")

@@ -1,0 +1,38 @@
+"""Shared helpers of the ``ehservo`` subcommands: bad-input errors (exit status 2), unit labels,
+the terminal console."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+__all__ = ["EXIT_BAD_INPUT", "InputError", "console", "label"]
+
+#: exit status for unusable input (same as click's usage errors)
+EXIT_BAD_INPUT = 2
+
+
+class InputError(click.ClickException):
+    """Bad input (file, column, value, option): printed as ``Error: ...`` on stderr, exit 2,
+    no traceback."""
+
+    exit_code = EXIT_BAD_INPUT
+
+
+def label(name: str, unit: str | None, power: int = 0) -> str:
+    """Column header ``name [unit/s^power]``, e.g. ``label("velocity", "mm", 1)`` ->
+    ``'velocity [mm/s]'``; no brackets when ``unit`` is None."""
+    if not unit:
+        return name
+    per = "" if power == 0 else ("/s" if power == 1 else f"/s^{power}")
+    return f"{name} [{unit}{per}]"
+
+
+def console():
+    """A rich console on the current stdout (wide when not a terminal, so tables do not
+    wrap in logs and captured output; markup off, so ``[mm/s]`` prints as written)."""
+    from rich.console import Console
+
+    tty = sys.stdout.isatty()
+    return Console(file=sys.stdout, width=None if tty else 150, highlight=False, markup=False)

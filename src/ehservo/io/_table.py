@@ -1,0 +1,288 @@
+"""Low-level reading of delimited text and Parquet files: header plus the raw cells of a few
+columns, with the data-row and file-line number of every row.
+
+Only the columns asked for are extracted; the others may hold anything (text, empty cells,
+ragged rows). Turning cells into numbers is done by :func:`parse_numeric`.
+"""
+
+from __future__ import annotations
+
+import csv
+import difflib
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import SignalFileError
+
+__all__ = ["RawColumns", "parse_numeric", "read_columns", "resolve_sep", "where"]
+
+#: cell texts read as "missing" (compared case-insensitively, after stripping blanks)
+MISSING_TOKENS = frozenset({"", "nan", "na", "n/a", "null", "none"})
+
+#: ``--sep`` names -> delimiter; "whitespace" means runs of blanks/tabs (str.split())
+SEP_NAMES = {
+    "tab": "\t",
+    "\\t": "\t",
+    "comma": ",",
+    "semicolon": ";",
+    "pipe": "|",
+    "space": "whitespace",
+    "whitespace": "whitespace",
+}
+_SNIFF_CANDIDATES = ("\t", ",", ";", "|")
+_SNIFF_LINES = 50
+_PARQUET_MAGIC = b"PAR1"
+_PARQUET_SUFFIXES = (".parquet", ".pq")
+
+
+@dataclass(frozen=True)
+class RawColumns:
+    """Cells of the requested columns of one file.
+
+    Attributes
+    ----------
+    path : Path
+        The file read.
+    columns : tuple of str
+        All column names of the header, in file order.
+    cells : dict
+        Requested column name -> list of cells, one per data row: ``str`` for text files,
+        Python scalars (``None`` for null) for Parquet. A row too short to reach the column
+        gives ``""``.
+    lines : numpy.ndarray or None
+        1-based file line of each data row (text files), or None (Parquet).
+    fmt : str
+        ``"text"`` or ``"parquet"``.
+    sep : str or None
+        Delimiter used for text (``"whitespace"`` for runs of blanks), None for Parquet.
+    """
+
+    path: Path
+    columns: tuple[str, ...]
+    cells: dict
+    lines: np.ndarray | None
+    fmt: str
+    sep: str | None
+
+    @property
+    def n_rows(self) -> int:
+        """Number of data rows."""
+        return len(next(iter(self.cells.values()))) if self.cells else 0
+
+
+def where(i: int, lines: np.ndarray | None) -> str:
+    """Describe 0-based data-row index ``i`` as ``'row i+1 (line L)'`` (or ``'row i+1'``)."""
+    if lines is None:
+        return f"row {i + 1}"
+    return f"row {i + 1} (line {int(lines[i])})"
+
+
+def resolve_sep(sep: str | None) -> str | None:
+    """Turn a ``--sep`` value (a single character or a name, see :data:`SEP_NAMES`) into the
+    delimiter; None means "sniff it"."""
+    if sep is None:
+        return None
+    key = sep.lower() if len(sep) > 1 else sep
+    if key in SEP_NAMES:
+        return SEP_NAMES[key]
+    if len(sep) == 1:
+        return sep
+    raise SignalFileError(f"--sep must be one character or one of {sorted(SEP_NAMES)}, got {sep!r}")
+
+
+def _check_input_path(path: Path) -> None:
+    if not path.exists():
+        raise SignalFileError(f"{path}: file not found")
+    if path.is_dir():
+        raise SignalFileError(f"{path}: is a directory, expected a data file")
+    if path.stat().st_size == 0:
+        raise SignalFileError(f"{path}: file is empty (0 bytes)")
+
+
+def _column_error(path: Path, name: str, columns) -> SignalFileError:
+    shown = ", ".join(repr(c) for c in columns[:40])
+    if len(columns) > 40:
+        shown += f", ... ({len(columns)} in all)"
+    lower = {c.lower(): c for c in columns}
+    close = [lower[name.lower()]] if name.lower() in lower else []
+    close = close or difflib.get_close_matches(name, list(columns), n=1, cutoff=0.6)
+    hint = f" Did you mean {close[0]!r}?" if close else ""
+    return SignalFileError(f"{path}: no column {name!r}.{hint} Columns in the file: {shown}")
+
+
+def _indices(path: Path, header, names) -> dict[str, int]:
+    out = {}
+    for name in names:
+        hits = [i for i, c in enumerate(header) if c == name]
+        if not hits:
+            raise _column_error(path, name, tuple(header))
+        if len(hits) > 1:
+            cols = ", ".join(str(i + 1) for i in hits)
+            raise SignalFileError(
+                f"{path}: column name {name!r} appears {len(hits)} times (columns {cols}); "
+                "rename the duplicates"
+            )
+        out[name] = hits[0]
+    return out
+
+
+def _sniff(path: Path, lines: list[str]) -> str:
+    """Pick the delimiter that splits the header into > 1 fields and gives the same number of
+    fields on most of the first lines; fall back to whitespace, then to a single column."""
+    sample = [ln for ln in lines[:_SNIFF_LINES] if ln.strip()]
+    best, best_score = None, -1
+    for cand in _SNIFF_CANDIDATES:
+        rows = list(csv.reader(sample, delimiter=cand))
+        n_head = len(rows[0])
+        if n_head < 2:
+            continue
+        score = sum(len(r) == n_head for r in rows)
+        if score > best_score:
+            best, best_score = cand, score
+    if best is not None:
+        return best
+    if len(sample[0].split()) > 1:
+        return "whitespace"
+    return ","  # one column
+
+
+def _read_text(path: Path, names, sep: str | None) -> RawColumns:
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise SignalFileError(
+            f"{path}: not a UTF-8 text file (undecodable byte at offset {exc.start}); "
+            "expected CSV, tab-separated text or Parquet"
+        ) from None
+    lines = text.splitlines()
+    if not any(ln.strip() for ln in lines):
+        raise SignalFileError(f"{path}: file is empty (only blank lines)")
+    delim = sep if sep is not None else _sniff(path, lines)
+    if delim == "whitespace":
+        records = ((n + 1, ln.split()) for n, ln in enumerate(lines))
+    else:
+        reader = csv.reader(lines, delimiter=delim)
+        records = ((reader.line_num, row) for row in reader)
+    header = None
+    cols: dict[str, list] = {}
+    idx: dict[str, int] = {}
+    line_no: list[int] = []
+    try:
+        for lnum, row in records:
+            if not row or (len(row) == 1 and not row[0].strip()):
+                continue  # blank line
+            if header is None:
+                header = [c.strip() for c in row]
+                idx = _indices(path, header, names)
+                cols = {name: [] for name in names}
+                continue
+            for name, j in idx.items():
+                cols[name].append(row[j] if j < len(row) else "")
+            line_no.append(lnum)
+    except csv.Error as exc:
+        raise SignalFileError(f"{path}: malformed delimited text: {exc}") from None
+    if not line_no:
+        raise SignalFileError(f"{path}: no data rows after the header line")
+    return RawColumns(path, tuple(header), cols, np.asarray(line_no), "text", delim)
+
+
+def _read_parquet(path: Path, names) -> RawColumns:
+    try:
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise SignalFileError(
+            f"{path}: reading Parquet needs the optional package pyarrow "
+            "(pip install 'ehservo[parquet]' or pip install pyarrow)"
+        ) from None
+    try:
+        header = tuple(pq.read_schema(path).names)
+    except Exception as exc:  # pyarrow raises ArrowInvalid, OSError, ...
+        raise SignalFileError(f"{path}: cannot read as Parquet: {exc}") from None
+    _indices(path, header, names)
+    table = pq.read_table(path, columns=list(dict.fromkeys(names)))
+    if table.num_rows == 0:
+        raise SignalFileError(f"{path}: no data rows")
+    cells = {name: table.column(name).to_pylist() for name in names}
+    return RawColumns(path, header, cells, None, "parquet", None)
+
+
+def read_columns(path, names, sep: str | None = None) -> RawColumns:
+    """Read the header and the raw cells of the columns ``names`` from a data file.
+
+    Parameters
+    ----------
+    path : str or Path
+        CSV / tab-separated / whitespace-separated text with a header line, or Parquet
+        (recognised by its magic bytes or a ``.parquet``/``.pq`` suffix; needs pyarrow).
+    names : sequence of str
+        Column names wanted (exact match after stripping blanks from the header).
+    sep : str, optional
+        Delimiter (a character, or a name of :data:`SEP_NAMES`); default: sniffed.
+
+    Returns
+    -------
+    RawColumns
+
+    Raises
+    ------
+    SignalFileError
+        Missing path, directory, empty file, undecodable text, no data rows, missing or
+        duplicated column, Parquet without pyarrow.
+    """
+    path = Path(path)
+    _check_input_path(path)
+    delim = resolve_sep(sep)
+    with path.open("rb") as fh:
+        magic = fh.read(4)
+    if magic == _PARQUET_MAGIC or path.suffix.lower() in _PARQUET_SUFFIXES:
+        return _read_parquet(path, names)
+    return _read_text(path, names, delim)
+
+
+def parse_numeric(raw: RawColumns, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Convert the cells of column ``name`` to float64.
+
+    Returns
+    -------
+    values : numpy.ndarray, shape (N,)
+        The numbers, NaN where a cell is missing.
+    missing : numpy.ndarray of bool, shape (N,)
+        True for empty cells and cells reading NaN/NA/null (see :data:`MISSING_TOKENS`).
+
+    Raises
+    ------
+    SignalFileError
+        On a cell that is not a number, or is +-inf; the message names the first such row,
+        the column, the value and how many such cells there are.
+    """
+    cells = raw.cells[name]
+    n = len(cells)
+    values = np.empty(n)
+    missing = np.zeros(n, dtype=bool)
+    bad: list[int] = []
+    for i, c in enumerate(cells):
+        if c is None or (isinstance(c, str) and c.strip().lower() in MISSING_TOKENS):
+            missing[i] = True
+            values[i] = math.nan
+            continue
+        try:
+            v = float(c.strip() if isinstance(c, str) else c)
+        except (TypeError, ValueError):
+            bad.append(i)
+            continue
+        if math.isnan(v):
+            missing[i] = True
+        elif math.isinf(v):
+            bad.append(i)
+        values[i] = v
+    if bad:
+        i = bad[0]
+        more = f" ({len(bad)} such cells in the column)" if len(bad) > 1 else ""
+        raise SignalFileError(
+            f"{raw.path}: column {name!r}, {where(i, raw.lines)}: {cells[i]!r} is not a "
+            f"finite number{more}"
+        )
+    return values, missing
