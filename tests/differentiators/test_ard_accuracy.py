@@ -33,6 +33,8 @@ HELD_OUT = {
     "5mm-1Hz": lambda: sine(5e-3, 1.0, duration=6.0),
     "exp-sine": lambda: exp_sine(0.05, 0.7, 0.2, duration=6.0),
     "quintic-100mm-2s-after-3s": lambda: quintic_move(0.1, 2.0, hold=3.0, duration=8.0),
+    # a fast move after a rest: L has fallen to its floor and must catch up
+    "quintic-50mm-0.2s-after-1.5s": lambda: quintic_move(0.05, 0.2, hold=1.5, duration=3.0),
 }
 
 
@@ -56,6 +58,18 @@ def test_within_1p5_of_oracle_levant(case, seed):
     assert e[2] <= 1.5 * best_a, (e[2], best_a)
 
 
+@pytest.mark.parametrize("case", sorted(CASES) + sorted(HELD_OUT))
+def test_within_1p5_of_oracle_levant_at_low_noise(case):
+    """Same defaults with 1 um noise and no quantisation (the noise floor of L is then 10x
+    lower, so a motion after a rest must be caught from further down)."""
+    s = {**CASES, **HELD_OUT}[case]()
+    x = measure(s.y, np.random.default_rng(5), noise=1e-6, lsb=0.0)
+    e = rms_errors(ARD(DT).run(x), s)
+    best_v, best_a, _, _ = oracle_levant(x, s, DT)
+    assert e[1] <= 1.5 * best_v, (e[1], best_v)
+    assert e[2] <= 1.5 * best_a, (e[2], best_a)
+
+
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_units_do_not_matter(case):
     """Same defaults, the signal in millimetres and in metres: relative errors agree (the
@@ -64,8 +78,7 @@ def test_units_do_not_matter(case):
     x = measure(s.y, np.random.default_rng(3))
     e_m = rms_errors(ARD(DT).run(x), s)
     e_mm = rms_errors(ARD(DT).run(1000.0 * x) / 1000.0, s)
-    np.testing.assert_allclose(e_mm, e_m, rtol=0.10)
-    np.testing.assert_allclose(e_mm, e_m, rtol=1e-6)
+    np.testing.assert_allclose(e_mm, e_m, rtol=1e-6)  # far inside the 10 % asked for
 
 
 def test_gains_stay_bounded_for_one_hour():

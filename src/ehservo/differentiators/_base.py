@@ -122,7 +122,6 @@ class Differentiator:
     def __init__(self, dt: float):
         self.dt = check_dt(dt)
         self._state = self.initial_state()
-        self._out = np.empty(self.order + 1)
 
     # --- state -----------------------------------------------------------------------------
     def initial_state(self, channels: int | None = None) -> np.ndarray:
@@ -156,7 +155,10 @@ class Differentiator:
             ``[f, f', ..., f^(order)]`` estimates, in U, U/s, U/s^2, ...
             The same numbers as the matching row of :meth:`run`.
         """
-        xk = float(x_k)
+        try:
+            xk = float(x_k)
+        except (TypeError, ValueError):
+            raise ValueError(f"sample x_k must be a number, got {x_k!r}") from None
         if not math.isfinite(xk):
             raise ValueError(f"sample x_k must be finite, got {x_k!r}")
         out = np.empty(self.order + 1)
@@ -185,13 +187,13 @@ class Differentiator:
         -------
         z : numpy.ndarray, shape (N, order + 1) or (N, C, order + 1)
             Column j is the j-th derivative estimate (unit of x per s^j).
-
-    Raises
-    ------
-    DivergedError
-        if an estimate overflowed (possible only with the paper's unbounded gain law).
         state : numpy.ndarray
             Only if ``return_state``: the final state.
+
+        Raises
+        ------
+        DivergedError
+            if an estimate overflowed (possible only with the paper's unbounded gain law).
 
         Notes
         -----
@@ -199,18 +201,7 @@ class Differentiator:
         """
         x = check_signal(x, min_samples=1)
         channels = None if x.ndim == 1 else x.shape[1]
-        if state is None:
-            st = self.initial_state(channels)
-        else:
-            st = np.array(state, dtype=np.float64, copy=True)
-            want = self.initial_state(channels).shape
-            if st.shape != want:
-                raise ValueError(
-                    f"state has shape {st.shape}; this {type(self).__name__} and input need "
-                    f"{want}"
-                )
-            if not np.all(np.isfinite(st)):
-                raise ValueError("state contains NaN or inf")
+        st = self._prepare_state(state, channels)
         if channels is None:
             out = np.empty((x.shape[0], self.order + 1))
             self._run_kernel(x, st, self._params, out)
@@ -224,6 +215,20 @@ class Differentiator:
                 out[:, c, :] = tmp
         _check_finite_output(out, repr(self))
         return (out, st) if return_state else out
+
+    def _prepare_state(self, state, channels=None) -> np.ndarray:
+        """A fresh state, or a validated float64 copy of ``state`` (shape and finiteness)."""
+        if state is None:
+            return self.initial_state(channels)
+        st = np.array(state, dtype=np.float64, copy=True)
+        want = self.initial_state(channels).shape
+        if st.shape != want:
+            raise ValueError(
+                f"state has shape {st.shape}; this {type(self).__name__} and input need {want}"
+            )
+        if not np.all(np.isfinite(st)):
+            raise ValueError("state contains NaN or inf")
+        return st
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(dt={self.dt!r}, order={self.order})"

@@ -33,8 +33,11 @@ Two adaptation laws (``adaptation=``):
        mean of sign(s0) is -f'''/(1.1 L), so the first term holds L near |f'''| / (1.1 rho)
        and lets it decrease (no drift under noise: with noise the signs decorrelate, |m| < rho
        and L falls until the deterministic error shows again -- an equilibrium, not a ratchet).
-       The second term is a fast catch-up: a run of n_run equal signs (probability 2^-n_run
-       under noise) means the estimate has lost the signal, and L grows at gamma_up.
+       The second term is a fast catch-up: a run of n_run equal signs (rare under noise, about
+       2^-(n_run-1) per sample if the signs were independent) means the estimate has lost
+       the signal; L then grows at gamma_up and is re-initialised from the data: the part of
+       |e| above ``jump_sigmas`` times the innovation RMS has built up over the run of
+       duration T like L T^3 / 6, so L >= 6 (|e| - jump_sigmas sigma) / T^3.
     4. A floor L >= sigma / T_f^3, sigma being the running RMS (time constant tau_sigma) of the
        innovation e: the differentiator's time scale (sigma / L)^(1/3) never exceeds T_f, so
        after a long rest it can still catch a new motion within a few T_f. Optional user
@@ -42,18 +45,27 @@ Two adaptation laws (``adaptation=``):
     5. Start: the estimates hold the first sample until the signal first changes by |dx|; L
        then starts at |dx| / T_f^3 (a scale taken from the data, which makes the algorithm
        scale-equivariant). During a warm-up the slow rate gamma is multiplied by a factor that
-       decays from W to 1 with time constant T_w (the role of the large initial covariance of
-       a recursive least-squares estimator), so a start in the middle of a motion is
-       forgotten within about a second.
-    6. Discretisation: predictor-corrector form of the homogeneous (Livne-Levant) explicit
-       scheme, see :mod:`ehservo.differentiators.levant`: Taylor prediction between samples,
-       correction with the new sample. Its discretisation error ~ L dt^(3-i) (discrete
-       chattering of the sign term) stays below the noise-induced error as long as
-       L dt^3 < eps, which the adaptation ensures (L settles where the deterministic error
-       is comparable to the noise), so it neither chatters beyond the noise nor diverges at
-       1 kHz, and it needs no sub-steps (hence no staircase chasing between samples).
+       decays from W to 1 with time constant T_w from that first change (the role of the
+       large initial covariance of a recursive least-squares estimator), so a start in the
+       middle of a motion is forgotten within about a second. The estimates of a signal
+       that starts in motion are poor during that second (their peak error is not bounded
+       by the tests, which measure from t = 1 s).
+    6. Discretisation: predictor-corrector form of the homogeneous explicit scheme (a
+       variant of Livne-Levant's, :mod:`ehservo.differentiators.levant`): Taylor prediction
+       between samples, correction with the new sample. Its discretisation error
+       ~ L dt^(3-i) (discrete chattering of the sign term) stays below the noise-induced
+       error as long as L dt^3 < eps, which the adaptation ensures (L settles where the
+       deterministic error is comparable to the noise), so it neither chatters beyond the
+       noise nor diverges at 1 kHz, and it needs no sub-steps (hence no staircase chasing
+       between samples).
     Defaults were chosen once on the four sines and the quintic of the acceptance tests and
-    checked on other signals (tests/differentiators/test_ard_accuracy.py).
+    checked on other signals (tests/differentiators/test_ard_accuracy.py): within 1.5x of the
+    best fixed-gain Levant at bench noise and at 1 um noise, including a 50 mm move in 0.2 s
+    after a rest. Known weaker cases (measured, not tested): a signal barely above the noise
+    (1 mm sine with +-100 um noise: the floor of item 4 holds L at several times the best
+    value, errors 2-3x the oracle's); sampling at 10 kHz (1.3-1.8x) and at 100 Hz (up to
+    2.8x, the stretched time constants of :meth:`ARDParams.to_array` make the catch-up slower
+    in seconds).
 """
 
 from __future__ import annotations
@@ -64,7 +76,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numba import njit
 
-from ._base import Differentiator, check_positive
+from ._base import Differentiator, _check_finite_output, check_positive, check_signal
 
 __all__ = ["ARD", "ARDParams", "ard_step", "ard_run"]
 
@@ -113,6 +125,8 @@ class ARDParams:
     reference_dt : float
         Sampling period [s] the time constants are given for; for a coarser dt they are
         stretched by dt / reference_dt (see :meth:`to_array`).
+    jump_sigmas : float
+        Catch-up re-initialisation threshold, in innovation RMS (0 disables it).
     """
 
     adaptation: str = "adaptive"
@@ -121,7 +135,7 @@ class ARDParams:
     gamma: float = 30.0
     rho: float = 0.3
     tau_m: float = 0.03
-    gamma_up: float = 200.0
+    gamma_up: float = 50.0
     n_run: int = 8
     T_f: float = 0.03
     tau_sigma: float = 0.5
@@ -134,6 +148,7 @@ class ARDParams:
     lambda2_init: float = 1.1
     rates: tuple = (1.0, 1.0, 1.0)
     reference_dt: float = 1e-3
+    jump_sigmas: float = 3.0
 
     def __post_init__(self):
         if self.adaptation not in ("adaptive", "paper"):
@@ -141,7 +156,7 @@ class ARDParams:
                 f"adaptation must be 'adaptive' or 'paper', got {self.adaptation!r}"
             )
         for name in ("K0", "K1", "L_min", "L_max", "lambda0_init", "lambda1_init",
-                     "lambda2_init"):
+                     "lambda2_init", "jump_sigmas"):
             check_positive(name, getattr(self, name), allow_zero=True)
         for name in ("gamma", "tau_m", "gamma_up", "T_f", "tau_sigma", "T_w", "reference_dt"):
             check_positive(name, getattr(self, name))
@@ -183,7 +198,7 @@ class ARDParams:
             gamma, self.rho, tau_m, gamma_up, float(self.n_run), T_f,
             tau_s, self.warmup_factor, T_w, self.L_min, self.L_max,
             self.lambda0_init, self.lambda1_init, self.lambda2_init, *self.rates,
-            dt / tau_m, dt / tau_s, 1.0 - dt / T_w, T_f**3,
+            dt / tau_m, dt / tau_s, 1.0 - dt / T_w, T_f**3, self.jump_sigmas,
         ])
 
 
@@ -228,6 +243,15 @@ def _adaptive_core(z0, z1, z2, L, m, run, sprev, sig2, wf, started, xfirst, xk, 
         if run >= p[8]:
             r += p[7]
         L *= 1.0 + dt * r
+        if run >= p[8] and p[25] > 0.0:
+            # re-initialise from the data: the part of |e| above the noise grew over the run
+            # like L T^3 / 6
+            ex = ae - p[25] * math.sqrt(sig2)
+            if ex > 0.0:
+                T = run * dt
+                Lj = 6.0 * ex / (T * T * T)
+                if Lj > L:
+                    L = Lj
         sig2 += p[22] * (e * e - sig2)
         if (L * Tf3) ** 2 < sig2:  # floor L >= sigma / T_f^3, without a sqrt per sample
             L = math.sqrt(sig2) / Tf3
@@ -236,9 +260,10 @@ def _adaptive_core(z0, z1, z2, L, m, run, sprev, sig2, wf, started, xfirst, xk, 
         if p[14] > 0.0 and L > p[14]:
             L = p[14]
     # warm-up factor decays to 0 (flushed below 1e-12: subnormal floats are very slow)
-    wf *= p[23]
-    if wf < 1e-12:
-        wf = 0.0
+    if started != 0.0:
+        wf *= p[23]
+        if wf < 1e-12:
+            wf = 0.0
     return z0, z1, z2, L, m, run, sprev, sig2, wf, started
 
 
@@ -407,16 +432,14 @@ class ARD(Differentiator):
 
         ``gains`` has shape (N, 3): lambda_0, lambda_1, lambda_2 after each sample.
         """
-        z = np.empty((np.asarray(x).shape[0], 3))
-        from ._base import check_signal
-
         x = check_signal(x)
         if x.ndim != 1:
             raise ValueError("run_with_gains takes a 1-D signal")
-        st = self.initial_state() if state is None else np.array(state, dtype=float)
+        st = self._prepare_state(state)
         z = np.empty((x.shape[0], 3))
         g = np.empty((x.shape[0], 3))
         ard_run_gains(x, st, self._params, z, g)
+        _check_finite_output(z, repr(self))
         return z, g, st
 
     def __repr__(self) -> str:
