@@ -203,6 +203,7 @@ class ARDParams:
 
 
 _NB = {"cache": True, "error_model": "numpy"}
+_C1 = 1.5 * math.sqrt(2.0)
 
 
 @njit(inline="always", **_NB)
@@ -228,9 +229,17 @@ def _adaptive_core(z0, z1, z2, L, m, run, sprev, sig2, wf, started, xfirst, xk, 
         s = 1.0 if e >= 0.0 else -1.0
         ae = abs(e)
         # corrections of eq. (2): lambda_0 = 2 L^(1/3), lambda_1 = 1.5 L^(1/2), lambda_2 = 1.1 L
-        phi0 = 2.0 * np.cbrt(L * ae * ae) * s + K0 * e
-        z0 -= dt * phi0
-        z1 -= dt * (1.5 * math.sqrt(L * abs(phi0)) * s + K1 * phi0)
+        if K0 == 0.0 and K1 == 0.0:
+            # same values with one cube root on the critical path: with l = L^(1/3) and
+            # q = |e|^(1/3), phi0 = 2 l q^2 and 1.5 sqrt(L phi0) = 1.5 sqrt(2) l^2 q
+            ell = np.cbrt(L)
+            q = np.cbrt(ae)
+            z0 -= dt * (2.0 * ell * q * q) * s
+            z1 -= dt * (_C1 * ell * ell * q) * s
+        else:
+            phi0 = 2.0 * np.cbrt(L * ae * ae) * s + K0 * e
+            z0 -= dt * phi0
+            z1 -= dt * (1.5 * math.sqrt(L * abs(phi0)) * s + K1 * phi0)
         z2 -= dt * 1.1 * L * s
         # adaptation of ln L (rate r in 1/s)
         m += p[21] * (s - m)
