@@ -1,0 +1,205 @@
+r"""Backstepping position controller, paper eqs. (16)-(21), with the gains derived correctly.
+
+Design model (eqs. (12)-(14), (19)-(20)): ``y' = v``, ``v' = a``, ``a' = f3(X) + g3(X) u``
+with ``X = [y, v, a]`` [m, m/s, m/s^2]; f3 [m/s^3] and g3 [m/s^3 per unit u] are
+:func:`ehservo.plant.f3_nb` / :func:`ehservo.plant.g3_nb` evaluated with the CONTROLLER's
+parameter array ``pm`` (which may differ from the simulated bench) and the measured
+pressures p1, p2, pP, pT [Pa].
+
+Derivation (by hand, checked numerically in ``tests/control/test_backstepping.py``)::
+
+    e1 = y - y_d,              alpha_1 = v_d - c1 e1,           e2 = v - alpha_1
+    e1' = v - v_d = -c1 e1 + e2                                          (18), row 1
+    e2' = a - alpha_1' = a - a_d + c1 e1'; impose e2' = e3 - c2 e2 - e1  (18), row 2
+      => alpha_2 = a_d - c1 e1' - c2 e2 - e1 = a_d + (c1^2 - 1) e1 - (c1 + c2) e2
+    e3 = a - alpha_2
+    e3' = a' - a_d' - (c1^2 - 1) e1' + (c1 + c2) e2'
+        = a' - a_d' + (c1^3 - 2 c1 - c2) e1 + (1 - c1^2 - c1 c2 - c2^2) e2 + (c1 + c2) e3
+    impose e3' = -e2 - c3 e3 with a' = f3 + g3 u:
+      g3 u = -f3 + a_d' - k1 e1 - k2 e2 - k3 e3                          (16)
+      k1 = c1^3 - 2 c1 - c2,  k2 = 2 - c1^2 - c1 c2 - c2^2,  k3 = c1 + c2 + c3
+    (eq. (17) as printed swaps k1 and k2; NOTES.md.)  With V = (e1^2 + e2^2 + e3^2) / 2
+    (eq. (21)) the cross terms cancel: V' = -c1 e1^2 - c2 e2^2 - c3 e3^2.
+
+Error dynamics: ``e' = [[-c1, 1, 0], [-1, -c2, 1], [0, -1, -c3]] e``, characteristic polynomial
+``s^3 + (c1+c2+c3) s^2 + (c1 c2 + c1 c3 + c2 c3 + 2) s + (c1 c2 c3 + c1 + c3)``.
+
+Branch of eq. (10): g3 depends on sign(u) through chi_1, chi_2. Inside the physical domain
+(11) g3 > 0 on both branches, so sign(u) = sign(w) with ``w = -f3 + a_d' - k.e``; g3 is
+evaluated on that branch (sign(0) = +1).
+
+Singularity and saturation: eq. (16) is singular when chi_1 = chi_2 = 0 (p1 = pP, p2 = pT for
+u > 0, or p1 = pT, p2 = pP for u < 0), and g3 < 0 outside the domain (pressure noise). We use
+``g3_eff = max(g3, eps_g g3_nom)`` (g3 is positive on the selected branch, so the floor keeps
+its sign), with ``g3_nom(y) = S beta R / M sqrt((pP - pT)/2) (1/V1 + 1/V2)`` the value at
+balanced pressures, then ``u = clip(w / g3_eff, -1, 1)``. A non-finite result gives u = 0
+(valve closed).
+
+Design-model friction: f3 contains ``hdot = h'(v) a``. The bench's smoothed dry friction has
+``v_tanh = 1 mm/s``, so ``h'(0) = F_S / v_tanh ~ 6e4 N s/m``: fed with a noisy velocity
+estimate that term chatters near velocity reversals. :func:`design_params` therefore gives
+the controller's model ``v_tanh = 0.02 m/s`` (``h'(0) = 3e3 N s/m``) by default.
+
+Default gains (c1, c2, c3) = (30, 1000, 1000) [1/s]: the continuous-time design of eq. (16)
+cancels the hydraulic stiffness ``S^2 beta / M (1/V1 + 1/V2) v`` (omega_h ~ 1770 rad/s,
+285 Hz) by velocity feedback. At 1 kHz with zero-order hold (omega_h T ~ 1.8 rad) that
+cancellation is poor: the sampled loop of the linearised plant (with the 1 kHz spool) with
+c1 = c2 = c3 = 20 has its dominant poles at about -0.4 +- 2j rad/s (nearly marginal), far
+from the designed -20; with (30, 500, 500) the dominant pair is at about -45 +- 21j rad/s
+with exact states. With the ARD in the loop, (30, 500, 500) is not enough: when the
+reference holds, the ARD's gains fall (its time scale rises towards T_f = 30 ms) and the
+loop oscillates at about 5 Hz (0.2-0.4 mm at rest on the simulated bench). Raising the
+inner gains c2 = c3 towards omega_h removes that oscillation and makes the loop tolerate
++-20 % errors in R and beta (closed-loop simulations, tests/simulation). We stop at 1000
+(0.56 omega_h at mid-stroke): with exact states, regulation at y = 0 and 0.05 m still
+converges to rounding error, while 1600 is unstable with exact states (it only works behind
+the ARD's low-pass), and beyond about 2500 the input chatters. The paper's "velocity and
+acceleration gains about 20 and 10" are in unstated units; they are not used.
+Warning: away from mid-stroke omega_h grows (2100 rad/s at |y| = 0.1 m); at |y| = 0.08 m the
+exact-state regulation stalls at a few tens of um. No c stays usable near the stroke ends.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from numba import njit
+
+from ehservo.plant import BenchParams, f3_nb, g3_nb
+from ehservo.plant.hydraulics import chamber_volumes
+from ehservo.plant.params import I_BETA, I_M, I_NV, I_R, I_S
+
+__all__ = [
+    "BS_GAINS_LAYOUT",
+    "DESIGN_V_TANH",
+    "Backstepping",
+    "backstepping_gains",
+    "backstepping_u",
+    "design_params",
+]
+
+#: Layout of the backstepping ``gains`` array: [c1, c2, c3] [1/s], eps_g [-] (g3 floor fraction).
+BS_GAINS_LAYOUT = ("c1", "c2", "c3", "eps_g")
+#: tanh smoothing velocity of the controller's design-model dry friction [m/s].
+DESIGN_V_TANH = 0.02
+
+
+def design_params(plant_params=None, v_tanh=DESIGN_V_TANH):
+    """Design-model parameters the controllers use by default (SI units).
+
+    A copy of ``plant_params`` (default: the paper bench) with the dry-friction smoothing
+    velocity raised to ``max(v_tanh, plant_params.v_tanh)`` [m/s]: ``h'(0)`` drops from
+    ``F_S / 1e-3 = 6e4`` to ``F_S / 0.02 = 3e3 N s/m``, so ``hdot = h'(v) a`` in f3 (eq. (19))
+    does not amplify velocity-estimate noise near reversals. Returns a :class:`BenchParams`.
+    """
+    p = BenchParams() if plant_params is None else plant_params
+    if not isinstance(p, BenchParams):
+        raise ValueError(f"plant_params must be a BenchParams or None, got {type(p).__name__}")
+    return replace(p, v_tanh=max(float(v_tanh), p.v_tanh))
+
+
+@njit(cache=True, error_model="numpy")
+def backstepping_gains(c1, c2, c3):
+    """k1, k2, k3 of eq. (17), corrected (NOTES.md: the print swaps k1 and k2).
+
+    ``k1 = c1^3 - 2 c1 - c2`` [1/s^3], ``k2 = 2 - c1^2 - c1 c2 - c2^2`` [1/s^2],
+    ``k3 = c1 + c2 + c3`` [1/s]; c1, c2, c3 in [1/s].
+    """
+    return c1**3 - 2.0 * c1 - c2, 2.0 - c1 * c1 - c1 * c2 - c2 * c2, c1 + c2 + c3
+
+
+@njit(cache=True, error_model="numpy")
+def backstepping_u(yd, vd, ad, jd, y, v, a, p1, p2, pP, pT, gains, pm):
+    """Backstepping law, eq. (16) with (17) corrected; returns u in [-1, 1].
+
+    Parameters
+    ----------
+    yd, vd, ad, jd : float, reference y_d [m], v_d [m/s], a_d [m/s^2], a_d' [m/s^3].
+    y : float, measured position [m]. v, a : float, velocity [m/s] and acceleration [m/s^2]
+        ESTIMATES (never the plant's true states in the closed loop).
+    p1, p2, pP, pT : float, measured chamber, supply and tank pressures, absolute [Pa].
+    gains : float64 array ``[c1, c2, c3, eps_g]`` (:data:`BS_GAINS_LAYOUT`).
+    pm : float64 array, the controller's design-model parameters (``BenchParams.to_array()``).
+    """
+    c1 = gains[0]
+    c2 = gains[1]
+    c3 = gains[2]
+    eps_g = gains[3]
+    e1 = y - yd
+    alpha_1 = vd - c1 * e1
+    e2 = v - alpha_1
+    alpha_2 = ad + (c1 * c1 - 1.0) * e1 - (c1 + c2) * e2
+    e3 = a - alpha_2
+    k1, k2, k3 = backstepping_gains(c1, c2, c3)
+    w = -f3_nb(y, v, a, p1, p2, pm) + jd - k1 * e1 - k2 * e2 - k3 * e3
+    branch = 1.0 if w >= 0.0 else -1.0  # sign(u) = sign(w): g3 > 0 on each branch
+    g3 = g3_nb(y, p1, p2, pP, pT, branch, pm)
+    v1, v2 = chamber_volumes(y, pm)
+    g3_nom = (pm[I_S] * pm[I_BETA] / pm[I_M] * pm[I_NV] * pm[I_R]
+              * math.sqrt(max(0.5 * (pP - pT), 0.0)) * (1.0 / v1 + 1.0 / v2))
+    g3_eff = max(g3, eps_g * g3_nom)
+    u = w / g3_eff
+    if not math.isfinite(u):
+        return 0.0
+    return min(max(u, -1.0), 1.0)
+
+
+def _check_positive(cls, name, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise ValueError(f"{cls}.{name} must be a real number, got {value!r}")
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{cls}.{name} must be finite and > 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Backstepping:
+    """Backstepping controller, eqs. (16)-(21).
+
+    Parameters
+    ----------
+    c1, c2, c3 : float, error-system gains of eq. (18) [1/s], > 0 (defaults 30, 1000, 1000,
+        chosen for the 1 kHz sampled loop; see the module docstring).
+    eps_g : float, floor of g3 as a fraction of its balanced-pressure value, in (0, 1].
+    model : BenchParams or None, the controller's design model; None gives
+        ``design_params(BenchParams())`` (smoothed friction, :func:`design_params`).
+    """
+
+    c1: float = 30.0
+    c2: float = 1000.0
+    c3: float = 1000.0
+    eps_g: float = 0.05
+    model: BenchParams | None = field(default=None)
+
+    def __post_init__(self):
+        for name in ("c1", "c2", "c3", "eps_g"):
+            _check_positive("Backstepping", name, getattr(self, name))
+        if self.eps_g > 1.0:
+            raise ValueError(f"Backstepping.eps_g must be <= 1, got {self.eps_g!r}")
+        if self.model is None:
+            object.__setattr__(self, "model", design_params())
+        elif not isinstance(self.model, BenchParams):
+            raise ValueError(
+                f"Backstepping.model must be a BenchParams or None, got {self.model!r}")
+
+    @property
+    def k(self):
+        """(k1, k2, k3) of eq. (17), corrected [1/s^3, 1/s^2, 1/s]."""
+        return tuple(float(x) for x in backstepping_gains(self.c1, self.c2, self.c3))
+
+    def gains_array(self):
+        """``[c1, c2, c3, eps_g]`` as float64 (layout :data:`BS_GAINS_LAYOUT`)."""
+        return np.array([self.c1, self.c2, self.c3, self.eps_g], dtype=np.float64)
+
+    def model_array(self):
+        """The design-model parameter array ``pm`` (``self.model.to_array()``)."""
+        return self.model.to_array()
+
+    def __call__(self, ref4, y, p1, p2, pP, pT, v_hat, a_hat):
+        """u in [-1, 1] from ``ref4 = (y_d, v_d, a_d, a_d')`` [m, m/s, m/s^2, m/s^3],
+        measured y [m] and pressures [Pa], and the estimates v_hat [m/s], a_hat [m/s^2]."""
+        yd, vd, ad, jd = (float(r) for r in ref4)
+        return float(backstepping_u(yd, vd, ad, jd, float(y), float(v_hat), float(a_hat),
+                                    float(p1), float(p2), float(pP), float(pT),
+                                    self.gains_array(), self.model_array()))
