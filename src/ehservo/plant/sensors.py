@@ -109,6 +109,30 @@ class Sensors:
         pTm = self._adc(pT + self._noise(sp.pT_acc * sp.pT_fs, sh), 0.0, sp.pT_fs)
         return ym, p1m, p2m, pPm, pTm
 
+    def noise_block(self, n):
+        """Noise of ``n`` consecutive readings of the five sensors, (n, 5) [m, Pa x 4].
+
+        Columns y, p1, p2, pP, pT; drawn like :meth:`read_all` (one block per sensor), so a
+        closed loop can add them to the true values it only knows tick by tick.
+        """
+        sp = self.sp
+        return np.column_stack([
+            self._noise(sp.y_noise, n), self._noise(sp.p_acc * sp.p_fs, n),
+            self._noise(sp.p_acc * sp.p_fs, n), self._noise(sp.pP_acc * sp.pP_fs, n),
+            self._noise(sp.pT_acc * sp.pT_fs, n),
+        ])
+
+    def adc_array(self):
+        """ADC ranges for numba callers: (5, 2) [[lo, hi], ...] of y [m], p1, p2, pP, pT [Pa].
+
+        A reading is ``lo + min(round((clip(x, lo, hi) - lo) / lsb), 2**bits - 1) * lsb``
+        with ``lsb = (hi - lo) / 2**bits`` (``adc_bits`` of :class:`SensorParams`).
+        """
+        sp = self.sp
+        half = 0.5 * sp.y_range
+        return np.array([[-half, half], [0.0, sp.p_fs], [0.0, sp.p_fs], [0.0, sp.pP_fs],
+                         [0.0, sp.pT_fs]])
+
     def read(self, y, p1, p2, pP=None, pT=None):
         """One sample: like :meth:`read_all` for scalars, returns a tuple of 5 floats [m, Pa]."""
         return tuple(float(z) for z in self.read_all(y, p1, p2, pP, pT))

@@ -1,0 +1,8 @@
+"""Closed-loop simulation of the bench: trajectory -> controller (fed by sensors and a
+differentiator) -> valve input -> plant -> sensors, sampled at 1 kHz."""
+
+from .api import simulate
+from .metrics import METRIC_NAMES, compute_metrics
+from .result import SimulationResult
+
+__all__ = ["METRIC_NAMES", "SimulationResult", "compute_metrics", "simulate"]

@@ -1,0 +1,129 @@
+"""The sampled-data closed loop, compiled: sensors -> differentiator -> controller -> ZOH -> plant.
+
+At each tick t_k = k dt (1 kHz on the bench):
+
+1. the sensors read the plant state (true value + seeded noise, clipped to the range,
+   quantised by the 16-bit ADC);
+2. the differentiator steps on the measured position (estimates y_hat, v_hat, a_hat);
+3. the controller computes u_k from the reference sample, the measured position and
+   pressures and the estimates -- never from the plant's true velocity or acceleration;
+4. u_k (or u_(k-1) with the one-sample computation delay) is held while the plant is
+   integrated to t_(k+1) (RK4 sub-steps, :func:`ehservo.plant.advance`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..control import backstepping_u, linear_u
+from ..differentiators.ard import ard_step
+from ..differentiators.central import central_step
+from ..differentiators.levant import levant_step
+from ..plant import advance, rhs_scalar
+
+__all__ = ["closed_loop", "REC_COLUMNS", "DIFF_KINDS", "CTRL_KINDS"]
+
+#: columns of the record array written by :func:`closed_loop`
+REC_COLUMNS = ("y", "v", "a", "p1", "p2", "y_meas", "p1_meas", "p2_meas", "y_hat", "v_hat",
+               "a_hat", "u")
+DIFF_KINDS = {"ard": 0, "levant": 1, "central": 2, "exact": 3}
+CTRL_KINDS = {"backstepping": 0, "linear": 1}
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _adc(x, lo, hi, bits):
+    lsb = (hi - lo) / 2.0**bits
+    if x < lo:
+        x = lo
+    elif x > hi:
+        x = hi
+    code = np.floor((x - lo) / lsb + 0.5)
+    top = 2.0**bits - 1.0
+    if code > top:
+        code = top
+    return lo + code * lsb
+
+
+@njit(cache=True, error_model="numpy")
+def closed_loop(ref, x0, p, n_sub, dt, pm, ctrl_kind, ctrl_gains, diff_kind, diff_params,
+                diff_state, noise, adc, adc_bits, delay, rec):
+    """Run the closed loop over ``ref.shape[0]`` ticks.
+
+    Parameters
+    ----------
+    ref : (N, 4) reference samples [y_d (m), v_d (m/s), a_d (m/s^2), jerk_d (m/s^3)] at t_k.
+    x0 : (6,) initial plant state [y, v, p1, p2, xs, vs] (SI); copied.
+    p : plant parameter array (``BenchParams.to_array()``); n_sub : RK4 sub-steps per tick.
+    dt : control period [s].
+    pm : design-model parameter array the controller uses (may differ from ``p``).
+    ctrl_kind : 0 backstepping (eq. (16)), 1 linear state feedback (eq. (22)).
+    ctrl_gains : controller gain array (layout of :mod:`ehservo.control`).
+    diff_kind : 0 ARD, 1 Levant (order 2), 2 central difference (eq. (23), order 2),
+        3 "exact": the plant's true y, v, a (an oracle for studies and tests that separates
+        estimation from control; no real loop has it).
+    diff_params, diff_state : the differentiator's parameter and (fresh) state arrays.
+    noise : (N, 5) sensor noise [m, Pa, Pa, Pa, Pa] for y, p1, p2, pP, pT.
+    adc : (5, 2) ADC ranges; adc_bits : ADC resolution [bit].
+    delay : bool, apply u_(k-1) instead of u_k during tick k (one-sample computation delay).
+    rec : (N, 12) output, columns :data:`REC_COLUMNS` (true state at t_k, measurements,
+        estimates, and the input u_k applied on [t_k, t_(k+1))).
+
+    Returns
+    -------
+    int : number of ticks completed (N unless the plant state became non-finite).
+    """
+    x = x0.copy()
+    z = np.empty(3)
+    u_prev = 0.0
+    n = ref.shape[0]
+    pP_true = p[7]
+    pT_true = p[8]
+    for k in range(n):
+        y, v, p1, p2 = x[0], x[1], x[2], x[3]
+        d = rhs_scalar(x[0], x[1], x[2], x[3], x[4], x[5], u_prev, p)
+        a = d[1]
+        # 1. sensors
+        ym = _adc(y + noise[k, 0], adc[0, 0], adc[0, 1], adc_bits)
+        p1m = _adc(p1 + noise[k, 1], adc[1, 0], adc[1, 1], adc_bits)
+        p2m = _adc(p2 + noise[k, 2], adc[2, 0], adc[2, 1], adc_bits)
+        pPm = _adc(pP_true + noise[k, 3], adc[3, 0], adc[3, 1], adc_bits)
+        pTm = _adc(pT_true + noise[k, 4], adc[4, 0], adc[4, 1], adc_bits)
+        # 2. differentiator on the measured position
+        if diff_kind == 0:
+            ard_step(diff_state, ym, diff_params, z)
+        elif diff_kind == 1:
+            levant_step(diff_state, ym, diff_params, z)
+        elif diff_kind == 2:
+            central_step(diff_state, ym, diff_params, z)
+        else:  # "exact": the plant's true state (a study oracle, not a sensor)
+            z[0] = y
+            z[1] = v
+            z[2] = a
+        # 3. controller: measured position and pressures, estimated v and a only
+        if ctrl_kind == 0:
+            uk = backstepping_u(ref[k, 0], ref[k, 1], ref[k, 2], ref[k, 3], ym, z[1], z[2],
+                                p1m, p2m, pPm, pTm, ctrl_gains, pm)
+        else:
+            uk = linear_u(ref[k, 0], ref[k, 1], ref[k, 2], ref[k, 3], ym, z[1], z[2],
+                          ctrl_gains)
+        u_apply = u_prev if delay else uk
+        rec[k, 0] = y
+        rec[k, 1] = v
+        rec[k, 2] = a
+        rec[k, 3] = p1
+        rec[k, 4] = p2
+        rec[k, 5] = ym
+        rec[k, 6] = p1m
+        rec[k, 7] = p2m
+        rec[k, 8] = z[0]
+        rec[k, 9] = z[1]
+        rec[k, 10] = z[2]
+        rec[k, 11] = u_apply
+        # 4. zero-order hold over the tick
+        advance(x, u_apply, dt, n_sub, p)
+        u_prev = uk
+        if not (np.isfinite(x[0]) and np.isfinite(x[1]) and np.isfinite(x[2])
+                and np.isfinite(x[3])):
+            return k + 1
+    return n

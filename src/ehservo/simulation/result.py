@@ -1,0 +1,109 @@
+"""Result of a closed-loop simulation (python-control style: arrays plus .to_pandas/.plot)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["SimulationResult"]
+
+
+@dataclass
+class SimulationResult:
+    """Time series of one closed-loop run, sampled at the control ticks (SI units).
+
+    Attributes
+    ----------
+    t : (N,) [s]. y, v, a : true position [m], velocity [m/s], acceleration [m/s^2].
+    y_ref, v_ref, a_ref, jerk_ref : the reference [m, m/s, m/s^2, m/s^3].
+    u : (N,) valve input applied on [t_k, t_(k+1)) (normalised, -).
+    y_meas, p1_meas, p2_meas : sensor readings [m, Pa, Pa]. p1, p2 : true pressures [Pa].
+    y_hat, v_hat, a_hat : differentiator estimates [m, m/s, m/s^2].
+    metrics : dict (see :mod:`ehservo.simulation.metrics`). config : dict of the settings.
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    p1: np.ndarray
+    p2: np.ndarray
+    y_meas: np.ndarray
+    p1_meas: np.ndarray
+    p2_meas: np.ndarray
+    y_hat: np.ndarray
+    v_hat: np.ndarray
+    a_hat: np.ndarray
+    u: np.ndarray
+    y_ref: np.ndarray
+    v_ref: np.ndarray
+    a_ref: np.ndarray
+    jerk_ref: np.ndarray
+    metrics: dict = field(default_factory=dict)
+    config: dict = field(default_factory=dict)
+
+    _SERIES = ("t", "y_ref", "y", "y_meas", "y_hat", "v_ref", "v", "v_hat", "a_ref", "a",
+               "a_hat", "jerk_ref", "p1", "p2", "p1_meas", "p2_meas", "u")
+
+    #: unit of every series (SI)
+    UNITS = {"t": "s", "y_ref": "m", "y": "m", "y_meas": "m", "y_hat": "m", "v_ref": "m/s",
+             "v": "m/s", "v_hat": "m/s", "a_ref": "m/s^2", "a": "m/s^2", "a_hat": "m/s^2",
+             "jerk_ref": "m/s^3", "p1": "Pa", "p2": "Pa", "p1_meas": "Pa", "p2_meas": "Pa",
+             "u": "-"}
+
+    @property
+    def error(self) -> np.ndarray:
+        """Position error y - y_ref [m]."""
+        return self.y - self.y_ref
+
+    def to_dict(self) -> dict:
+        """The time series as a dict of 1-D arrays (SI units)."""
+        return {k: getattr(self, k) for k in self._SERIES}
+
+    def to_pandas(self):
+        """The time series as a ``pandas.DataFrame`` indexed by t [s] (needs pandas)."""
+        try:
+            import pandas as pd
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise ImportError("to_pandas() needs pandas: pip install pandas") from exc
+        d = self.to_dict()
+        return pd.DataFrame(d).set_index("t")
+
+    def plot(self, path=None, title=None):
+        """Five panels: position and reference, error, velocity and acceleration (true and
+        estimated), valve input; axes in mm, mm/s, mm/s^2, s. Returns the figure; saves it
+        to ``path`` if given."""
+        import matplotlib
+
+        if path is not None:
+            matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(5, 1, figsize=(9, 11), sharex=True)
+        t = self.t
+        ax[0].plot(t, self.y_ref * 1e3, "k--", lw=1, label="desired")
+        ax[0].plot(t, self.y * 1e3, lw=0.8, label="position")
+        ax[0].set_ylabel("position [mm]")
+        ax[1].plot(t, self.error * 1e3, lw=0.8)
+        ax[1].set_ylabel("error [mm]")
+        ax[2].plot(t, self.v_hat * 1e3, lw=0.6, label="estimated")
+        ax[2].plot(t, self.v * 1e3, "k--", lw=0.8, label="true")
+        ax[2].set_ylabel("velocity [mm/s]")
+        ax[3].plot(t, self.a_hat * 1e3, lw=0.6, label="estimated")
+        ax[3].plot(t, self.a * 1e3, "k--", lw=0.8, label="true")
+        ax[3].set_ylabel("acceleration [mm/s$^2$]")
+        ax[4].plot(t, self.u, lw=0.6)
+        ax[4].set_ylabel("valve input u [-]")
+        ax[4].set_xlabel("time [s]")
+        for a in (ax[0], ax[2], ax[3]):
+            a.legend(loc="upper right", fontsize=8)
+        for a in ax:
+            a.grid(alpha=0.3)
+        if title:
+            fig.suptitle(title)
+        fig.tight_layout()
+        if path is not None:
+            fig.savefig(path, dpi=110)
+            plt.close(fig)
+        return fig
