@@ -1,0 +1,57 @@
+"""``ehservo paper``: reproduce the paper's section 5 in simulation."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from ._common import InputError, console
+
+__all__ = ["paper"]
+
+
+@click.command(context_settings={"help_option_names": ["-h", "--help"]})
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=Path("results"),
+              show_default=True,
+              help="Output folder: figures/ (PNG), metrics.json, report.md (replaced if present).")
+@click.option("--seed", type=int, default=0, show_default=True,
+              help="Seed of the sensor noise (runs repeat exactly).")
+@click.option("--quick", is_flag=True,
+              help="Shortened runs (3 s sine, 3 s polynomial) for tests and a first look.")
+def paper(out_dir: Path, seed: int, quick: bool):
+    """Run every experiment of the paper's section 5 and compare with the paper.
+
+    Six closed-loop simulations of the bench at 1 kHz (sine 50 mm / 0.5 Hz and the 50 mm
+    polynomial; linear law (22) and backstepping (16); ARD and the classic eq. (23)),
+    then figures (mm, mm/s, mm/s^2, s), metrics.json (SI units) and report.md with the
+    paper's numbers beside ours.
+    """
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from ..experiments import reproduce
+
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"--out {out_dir}: exists and is not a folder")
+    con = console()
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}"
+                  "/{task.total}"), TimeElapsedColumn(), console=con, transient=False) as prog:
+        task = prog.add_task("simulating", total=6)
+
+        def cb(done, total, label):
+            prog.update(task, completed=done, total=total, description=f"simulating {label}")
+
+        res = reproduce(out_dir, seed=seed, quick=quick, progress=cb,
+                        command="ehservo paper" + (" --quick" if quick else "")
+                        + (f" --seed {seed}" if seed else "") + f" --out {out_dir}")
+    m = res["metrics"]
+    con.print(f"simulated 6 runs in {res['seconds']:.1f} s")
+    for exp_id, d in m.items():
+        st = d["static_error_m"]
+        con.print(f"  {exp_id:26s} mean |e| {d['mean_abs_error_m'] * 1e3:7.3f} mm   "
+                  f"max |e| {d['max_abs_error_m'] * 1e3:7.3f} mm   "
+                  + (f"static {st * 1e6:6.1f} um   " if st is not None else "")
+                  + f"TV(u) {d['u_total_variation_per_s']:8.1f} 1/s"
+                  + ("   DIVERGED" if d["diverged"] else ""))
+    con.print(f"wrote {res['paths']['report']}, {res['paths']['metrics']} and "
+              f"{len(res['paths']['figures'])} figures in {out_dir / 'figures'}")

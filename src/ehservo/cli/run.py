@@ -1,0 +1,147 @@
+"""``ehservo run``: one closed-loop experiment with options."""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import fields, replace
+from pathlib import Path
+
+import click
+
+from ._common import InputError, console
+
+__all__ = ["run"]
+
+_TABLES = ("plant", "model", "sensors", "ard", "controller")
+
+
+def _load_overrides(path: Path | None) -> dict:
+    if path is None:
+        return {}
+    if not path.is_file():
+        raise InputError(f"--params {path}: file not found")
+    try:
+        doc = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"--params {path}: not valid TOML: {exc}") from None
+    unknown = set(doc) - set(_TABLES)
+    if unknown:
+        raise InputError(f"--params {path}: unknown table(s) {sorted(unknown)}; "
+                         f"allowed: {list(_TABLES)}")
+    return doc
+
+
+def _apply(cls_obj, table: dict, where: str):
+    names = {f.name for f in fields(cls_obj)}
+    bad = set(table) - names
+    if bad:
+        import difflib
+
+        hints = [f"{b!r} (did you mean {difflib.get_close_matches(b, names, 1)[0]!r}?)"
+                 if difflib.get_close_matches(b, names, 1) else repr(b) for b in sorted(bad)]
+        raise InputError(f"{where}: unknown parameter(s) {', '.join(hints)}")
+    try:
+        return replace(cls_obj, **table)
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"{where}: {exc}") from None
+
+
+@click.command(context_settings={"help_option_names": ["-h", "--help"]})
+@click.option("--trajectory", type=click.Choice(["sine", "quintic"]), default="sine",
+              show_default=True, help="Reference: sine, or hold / quintic move / hold.")
+@click.option("--amplitude", type=float, default=50.0, show_default=True,
+              help="Sine amplitude [mm] (started at rest at its low point).")
+@click.option("--frequency", type=float, default=0.5, show_default=True,
+              help="Sine frequency [Hz].")
+@click.option("--distance", type=float, default=50.0, show_default=True,
+              help="Quintic move distance [mm].")
+@click.option("--move-time", type=float, default=1.0, show_default=True,
+              help="Quintic move duration [s] (peak velocity 1.875 distance / move-time).")
+@click.option("--controller", type=click.Choice(["backstepping", "linear"]),
+              default="backstepping", show_default=True,
+              help="Control law: backstepping eq. (16) or linear state feedback eq. (22).")
+@click.option("--differentiator", type=click.Choice(["ard", "central", "levant"]),
+              default="ard", show_default=True,
+              help="Velocity/acceleration estimator fed to the controller.")
+@click.option("--L", "lipschitz", type=float, default=None,
+              help="Levant's L, a bound on |y'''| [m/s^3] (needed with --differentiator "
+                   "levant).")
+@click.option("--duration", type=float, default=None,
+              help="Simulated time [s] (default: 10 s sine, whole quintic trajectory).")
+@click.option("--noise", type=float, default=None,
+              help="LVDT noise bound [um] (default 10 um, uniform).")
+@click.option("--params", "params_path", type=click.Path(path_type=Path), default=None,
+              help="TOML file of overrides, tables [plant], [model] (the controller's "
+                   "model), [sensors], [ard], [controller]; SI units, field names of "
+                   "BenchParams, SensorParams, ARDParams and the controller classes.")
+@click.option("--delay", is_flag=True, help="One-sample computation delay.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Sensor-noise seed.")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path),
+              default=Path("results/run"), show_default=True,
+              help="Output folder: metrics.json, timeseries.csv, run.png.")
+def run(trajectory, amplitude, frequency, distance, move_time, controller, differentiator,
+        lipschitz, duration, noise, params_path, delay, seed, out_dir):
+    """Simulate one closed-loop experiment and write its metrics, time series and figure."""
+    from ..differentiators import ARDParams
+    from ..plant import BenchParams, SensorParams
+    from ..simulation import simulate
+    from ..trajectories import HoldMoveHold, Sine
+
+    for name, val in (("--amplitude", amplitude), ("--frequency", frequency),
+                      ("--distance", distance), ("--move-time", move_time)):
+        if not (math.isfinite(val) and val > 0):
+            raise InputError(f"{name} must be a finite number > 0, got {val}")
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise InputError(f"--duration must be > 0 s, got {duration}")
+    if noise is not None and not (math.isfinite(noise) and noise >= 0):
+        raise InputError(f"--noise must be >= 0 um, got {noise}")
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"--out {out_dir}: exists and is not a folder")
+    ov = _load_overrides(params_path)
+    where = f"--params {params_path}"
+    plant = _apply(BenchParams(), ov.get("plant", {}), f"{where} [plant]")
+    model = _apply(plant, ov["model"], f"{where} [model]") if "model" in ov else None
+    sp = _apply(SensorParams(), ov.get("sensors", {}), f"{where} [sensors]")
+    if noise is not None:
+        sp = replace(sp, y_noise=noise * 1e-6)
+    d_opts = {}
+    if differentiator == "ard" and ov.get("ard"):
+        d_opts = {f.name: getattr(_apply(ARDParams(), ov["ard"], f"{where} [ard]"), f.name)
+                  for f in fields(ARDParams)}
+    if differentiator == "levant":
+        if lipschitz is None:
+            raise InputError("--differentiator levant needs --L (a bound on |y'''|, m/s^3)")
+        d_opts = {"L": lipschitz}
+    if trajectory == "sine":
+        traj = Sine(amplitude * 1e-3, frequency, phase=-math.pi / 2,
+                    duration=duration or 10.0)
+    else:
+        traj = HoldMoveHold(distance * 1e-3, move_time, hold_before=1.0, hold_after=2.0)
+    try:
+        res = simulate(traj, controller=controller, differentiator=differentiator,
+                       duration=duration, seed=seed, plant_params=plant, model_params=model,
+                       sensor_params=sp, delay=delay, differentiator_options=d_opts,
+                       controller_options=ov.get("controller"))
+    except (ValueError, TypeError) as exc:
+        raise InputError(str(exc)) from None
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "metrics.json").write_text(json.dumps(
+        {"metrics": res.metrics, "config": res.config}, indent=2, default=str) + "\n")
+    _write_csv(out_dir / "timeseries.csv", res)
+    res.plot(out_dir / "run.png", title=f"{trajectory}, {controller}, {differentiator}")
+    con = console()
+    for k, v in res.metrics.items():
+        con.print(f"  {k:26s} {v}")
+    con.print(f"wrote {out_dir / 'metrics.json'}, {out_dir / 'timeseries.csv'}, "
+              f"{out_dir / 'run.png'}")
+
+
+def _write_csv(path: Path, res) -> None:
+    import numpy as np
+
+    d = res.to_dict()
+    header = ",".join(f"{k} [{res.UNITS[k]}]" for k in d)
+    np.savetxt(path, np.column_stack(list(d.values())), delimiter=",", header=header,
+               comments="", fmt="%.9g")

@@ -1,0 +1,142 @@
+"""Figures of the paper's section 5 (figs. 2-17 in content), from simulated runs.
+
+Axes in mm, mm/s, mm/s^2 and s; one PNG per figure, named after what it shows.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+__all__ = ["write_figures"]
+
+
+def _save(fig, path: Path, written: list):
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    written.append(path)
+
+
+def _panel(title, ylabel):
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    ax.set_title(title, fontsize=10)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    return fig, ax
+
+
+def _position(r, title, path, written):
+    fig, ax = _panel(title, "position [mm]")
+    ax.plot(r.t, r.y_ref * 1e3, "k--", lw=1, label="desired position")
+    ax.plot(r.t, r.y * 1e3, lw=0.9, label="position")
+    ax.legend(fontsize=8)
+    _save(fig, path, written)
+
+
+def _error(r, title, path, written):
+    fig, ax = _panel(title, "position error [mm]")
+    ax.plot(r.t, r.error * 1e3, lw=0.8)
+    _save(fig, path, written)
+
+
+def _estimates(runs, true_run, key, title, ylabel, path, written, ref=None, ylim=None):
+    fig, ax = _panel(title, ylabel)
+    for label, r in runs:
+        ax.plot(r.t, getattr(r, key + "_hat") * 1e3, lw=0.6, label=f"estimated, {label}",
+                alpha=0.6 if label.startswith("classic") else 1.0)
+    ax.plot(true_run.t, getattr(true_run, key) * 1e3, "k", lw=0.9, label="true (simulation)")
+    if ref is not None:
+        ax.plot(true_run.t, ref * 1e3, "k--", lw=0.9, label="desired")
+    if ylim is not None:
+        ax.set_ylim(*ylim)
+    ax.legend(fontsize=8, loc="upper right")
+    _save(fig, path, written)
+
+
+def _inputs(runs, title, path, written):
+    fig, ax = _panel(title, "valve input u [-]")
+    for label, r in runs:
+        ax.plot(r.t, r.u, lw=0.6, label=label, alpha=0.6 if label.startswith("classic") else 1)
+    ax.legend(fontsize=8, loc="upper right")
+    _save(fig, path, written)
+
+
+def _lim(r, key, margin=1.5):
+    m = float(abs(getattr(r, key)).max()) * 1e3 * margin
+    return (-m, m) if m > 0 else None
+
+
+def write_figures(results: dict, out_dir: Path) -> list:
+    """Write the figures for the runs in ``results`` (ID -> SimulationResult); returns paths.
+
+    Figures (paper numbering in brackets): sine, linear law: position [2], error [3],
+    velocity ARD vs classic [4], acceleration classic [5] and ARD [6], inputs [7];
+    sine, backstepping: error [8], velocity [9], acceleration [10], input [11], and the same
+    law fed by the classic scheme (not shown in the paper: "unusable"); quintic: errors
+    [12, 14], inputs [13, 17], velocity [15] and acceleration [16] with the backstepping law.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    w: list = []
+    sla, slc = results.get("sine-linear-ard"), results.get("sine-linear-central")
+    sba, sbc = results.get("sine-backstepping-ard"), results.get("sine-backstepping-central")
+    qla, qba = results.get("quintic-linear-ard"), results.get("quintic-backstepping-ard")
+    if sla is not None:
+        _position(sla, "Sine, linear state feedback (22) with ARD: position",
+                  out / "fig02_sine_linear_ard_position.png", w)
+        _error(sla, "Sine, linear state feedback with ARD: position error",
+               out / "fig03_sine_linear_ard_error.png", w)
+        runs = [("ARD", sla)] + ([("classic eq. (23)", slc)] if slc is not None else [])
+        _estimates(runs[::-1], sla, "v", "Sine, linear law: velocity, ARD vs classic scheme",
+                   "velocity [mm/s]", out / "fig04_sine_linear_velocity_ard_vs_classic.png", w)
+        if slc is not None:
+            _estimates([("classic eq. (23), cascaded", slc)], slc, "a",
+                       "Sine, linear law: acceleration by the classic scheme",
+                       "acceleration [mm/s$^2$]",
+                       out / "fig05_sine_linear_acceleration_classic.png", w)
+        _estimates([("ARD", sla)], sla, "a", "Sine, linear law: acceleration by the ARD",
+                   "acceleration [mm/s$^2$]", out / "fig06_sine_linear_acceleration_ard.png", w)
+        _inputs(runs[::-1], "Sine, linear law: control input u1 (ARD and classic)",
+                out / "fig07_sine_linear_control_input_ard_vs_classic.png", w)
+    if sba is not None:
+        _error(sba, "Sine, backstepping (16) with ARD: position error",
+               out / "fig08_sine_backstepping_ard_error.png", w)
+        _estimates([("ARD", sba)], sba, "v", "Sine, backstepping: velocity, ARD vs desired",
+                   "velocity [mm/s]", out / "fig09_sine_backstepping_ard_velocity.png", w,
+                   ref=sba.v_ref)
+        _estimates([("ARD", sba)], sba, "a", "Sine, backstepping: acceleration, ARD vs desired",
+                   "acceleration [mm/s$^2$]",
+                   out / "fig10_sine_backstepping_ard_acceleration.png", w, ref=sba.a_ref,
+                   ylim=_lim(sba, "a_ref", 2.0))
+        _inputs([("ARD", sba)], "Sine, backstepping: control input u",
+                out / "fig11_sine_backstepping_ard_control_input.png", w)
+    if sbc is not None:
+        _error(sbc, "Sine, backstepping fed by the classic scheme: position error",
+               out / "sine_backstepping_classic_error.png", w)
+        _inputs([("classic eq. (23)", sbc)] + ([("ARD", sba)] if sba is not None else []),
+                "Sine, backstepping: control input with the classic scheme vs ARD",
+                out / "sine_backstepping_control_input_classic_vs_ard.png", w)
+    if qla is not None:
+        _error(qla, "Polynomial, linear state feedback with ARD: position error",
+               out / "fig12_quintic_linear_ard_error.png", w)
+        _inputs([("ARD", qla)], "Polynomial, linear law: control input u1",
+                out / "fig13_quintic_linear_ard_control_input.png", w)
+    if qba is not None:
+        _error(qba, "Polynomial, backstepping with ARD: position error",
+               out / "fig14_quintic_backstepping_ard_error.png", w)
+        _estimates([("ARD", qba)], qba, "v", "Polynomial, backstepping: velocity vs desired",
+                   "velocity [mm/s]", out / "fig15_quintic_backstepping_ard_velocity.png", w,
+                   ref=qba.v_ref)
+        _estimates([("ARD", qba)], qba, "a",
+                   "Polynomial, backstepping: acceleration vs desired", "acceleration [mm/s$^2$]",
+                   out / "fig16_quintic_backstepping_ard_acceleration.png", w, ref=qba.a_ref,
+                   ylim=_lim(qba, "a_ref", 2.0))
+        _inputs([("ARD", qba)], "Polynomial, backstepping: control input u",
+                out / "fig17_quintic_backstepping_ard_control_input.png", w)
+    return w

@@ -1,0 +1,81 @@
+"""The experiments of the paper's section 5, in simulation.
+
+Six closed-loop runs (IDs of ``metrics.json``)::
+
+    sine-linear-ard          sine-linear-central
+    sine-backstepping-ard    sine-backstepping-central
+    quintic-linear-ard       quintic-backstepping-ard
+
+Trajectory 1, the sine: 0.5 Hz (paper). The printed amplitude, 330 mm, cannot fit the 330 mm
+stroke (NOTES.md); we use 50 mm around mid-stroke (the default backstepping gains keep the
+sampled loop stable only within |y| < 0.08 m), started at rest at its low point
+(y_d = -A cos(2 pi f t)) so that the loop does not start with a velocity step.
+Trajectory 2, the fifth-order polynomial: 50 mm in 1.0 s (v_max = 1.875 D / T = 0.0938 m/s,
+the paper's figure), after a 1 s hold, followed by a hold in which the static error is
+measured.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..simulation import simulate
+from ..trajectories import HoldMoveHold, Sine
+
+__all__ = ["EXPERIMENTS", "PAPER_RESULTS", "Experiment", "paper_trajectories", "run_experiment"]
+
+#: numbers the paper reports (section 5), SI units
+PAPER_RESULTS = {
+    "sine-linear-ard": {"mean_abs_error_m": 0.85e-3},
+    "sine-backstepping-ard": {"mean_abs_error_m": 0.39e-3},
+    "quintic-linear-ard": {"static_error_m": 80e-6, "max_abs_error_m": 0.94e-3},
+    "quintic-backstepping-ard": {"static_error_m": 40e-6, "max_abs_error_m": 0.38e-3},
+}
+
+SINE_AMPLITUDE = 0.05  # [m] our choice: the printed 330 mm cannot fit the stroke; +-50 mm keeps
+#: the 1 kHz backstepping loop inside |y| < 0.08 m, where it is stable (ehservo.control)
+SINE_FREQUENCY = 0.5  # [Hz] paper
+QUINTIC_DISTANCE = 0.05  # [m] paper
+QUINTIC_DURATION = 1.0  # [s] from the paper's v_max = 0.0938 m/s = 1.875 D / T
+QUINTIC_HOLD_BEFORE = 1.0  # [s] our choice
+QUINTIC_HOLD_AFTER = 2.0  # [s] our choice (static error window)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One closed-loop run: trajectory name, controller, differentiator."""
+
+    id: str
+    trajectory: str  # "sine" | "quintic"
+    controller: str  # "linear" | "backstepping"
+    differentiator: str  # "ard" | "central"
+
+
+EXPERIMENTS = tuple(
+    Experiment(f"{tr}-{c}-{d}", tr, c, d)
+    for tr, c, d in (
+        ("sine", "linear", "ard"), ("sine", "linear", "central"),
+        ("sine", "backstepping", "ard"), ("sine", "backstepping", "central"),
+        ("quintic", "linear", "ard"), ("quintic", "backstepping", "ard"),
+    )
+)
+
+
+def paper_trajectories(quick: bool = False) -> dict:
+    """The two trajectories and their durations [s]; ``quick`` shortens the sine run."""
+    sine = Sine(SINE_AMPLITUDE, SINE_FREQUENCY, phase=-math.pi / 2,
+                duration=(3.0 if quick else 10.0))
+    quintic = HoldMoveHold(QUINTIC_DISTANCE, QUINTIC_DURATION, hold_before=QUINTIC_HOLD_BEFORE,
+                           hold_after=(1.0 if quick else QUINTIC_HOLD_AFTER))
+    return {"sine": sine, "quintic": quintic}
+
+
+def run_experiment(exp: Experiment, *, seed: int = 0, quick: bool = False, **overrides):
+    """Simulate one experiment; returns its :class:`~ehservo.simulation.SimulationResult`.
+
+    ``overrides`` go to :func:`ehservo.simulation.simulate` (e.g. ``plant_params``).
+    """
+    traj = paper_trajectories(quick)[exp.trajectory]
+    return simulate(traj, controller=exp.controller, differentiator=exp.differentiator,
+                    seed=seed, **overrides)

@@ -1,0 +1,116 @@
+"""metrics.json and report.md of the paper reproduction."""
+
+from __future__ import annotations
+
+import inspect
+import json
+import math
+import re
+from dataclasses import asdict
+from pathlib import Path
+
+from ..plant import BenchParams
+
+__all__ = ["param_sources", "write_metrics_json", "write_report", "COMPARISONS"]
+
+#: (experiment ID, metric, paper value [SI], label) of every number the paper reports
+COMPARISONS = (
+    ("sine-linear-ard", "mean_abs_error_m", 0.85e-3, "sine, linear law, mean |error|"),
+    ("sine-backstepping-ard", "mean_abs_error_m", 0.39e-3,
+     "sine, backstepping, mean |error|"),
+    ("quintic-linear-ard", "static_error_m", 80e-6, "polynomial, linear law, static error"),
+    ("quintic-backstepping-ard", "static_error_m", 40e-6,
+     "polynomial, backstepping, static error"),
+    ("quintic-linear-ard", "max_abs_error_m", 0.94e-3,
+     "polynomial, linear law, max dynamic error"),
+    ("quintic-backstepping-ard", "max_abs_error_m", 0.38e-3,
+     "polynomial, backstepping, max dynamic error"),
+)
+
+_FIELD = re.compile(r"^\s+(\w+): [\w\[\], ]+ = .*?#\s*(.*)$")
+
+
+def param_sources(cls=BenchParams) -> dict:
+    """Field name -> the comment after its default in the dataclass source (unit; source)."""
+    out = {}
+    for line in inspect.getsource(cls).splitlines():
+        m = _FIELD.match(line)
+        if m:
+            out[m.group(1)] = m.group(2).strip()
+    return out
+
+
+def _clean(v):
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def write_metrics_json(path: Path, metrics: dict, config: dict) -> dict:
+    """Write ``{"experiments": {ID: metrics}, "paper": {...}, "config": {...}}``."""
+    paper: dict = {}
+    for exp_id, metric, value, _ in COMPARISONS:
+        paper.setdefault(exp_id, {})[metric] = value
+    doc = {
+        "experiments": {k: {m: _clean(v) for m, v in d.items()} for k, d in metrics.items()},
+        "paper": paper,
+        "config": config,
+    }
+    Path(path).write_text(json.dumps(doc, indent=2, sort_keys=False, default=str) + "\n")
+    return doc
+
+
+def _fmt_len(v):
+    if v is None:
+        return "n/a"
+    return f"{v * 1e6:.0f} um" if abs(v) < 1e-4 else f"{v * 1e3:.3f} mm"
+
+
+def _ratio(a, b):
+    if a is None or b is None or b == 0:
+        return "n/a"
+    return f"{a / b:.2f}"
+
+
+def write_report(path: Path, metrics: dict, plant: BenchParams, config: dict,
+                 discussion: str, figures: list) -> None:
+    """Write report.md: comparison table, controller ratios, chattering, parameters."""
+    lines = ["# ehservo: the paper's section 5 in simulation", ""]
+    lines += [f"Command: `{config.get('command', 'ehservo paper')}`; seed {config.get('seed')}; "
+              f"{'quick (shortened) runs' if config.get('quick') else 'full-length runs'}.",
+              ""]
+    lines += ["## Our numbers beside the paper's", "",
+              "| quantity | paper | simulation |", "|---|---|---|"]
+    for exp_id, metric, value, label in COMPARISONS:
+        ours = metrics.get(exp_id, {}).get(metric)
+        lines.append(f"| {label} (`{exp_id}`, `{metric}`) | {_fmt_len(value)} | "
+                     f"{_fmt_len(ours)} |")
+    lines += ["", "Ratio linear / backstepping (the paper: about 2):", "",
+              "| quantity | paper | simulation |", "|---|---|---|"]
+    for (ea, m, va, la), (eb, _, vb, _) in zip(COMPARISONS[0::2], COMPARISONS[1::2],
+                                               strict=True):
+        ours = _ratio(metrics.get(ea, {}).get(m), metrics.get(eb, {}).get(m))
+        lines.append(f"| {la.split(',')[0]}, `{m}` | {va / vb:.2f} | {ours} |")
+    lines += ["", "## Chattering: the control input with the ARD and with the classic scheme",
+              "", "`u_total_variation_per_s` = sum |u[k] - u[k-1]| / duration [1/s]; "
+              "`acc_rms_error` = RMS of the acceleration estimate's error [m/s^2].", "",
+              "| experiment | u_total_variation_per_s | u_rms | vel_rms_error [m/s] | "
+              "acc_rms_error [m/s^2] | mean_abs_error | diverged |",
+              "|---|---|---|---|---|---|---|"]
+    for exp_id, m in metrics.items():
+        lines.append(
+            f"| `{exp_id}` | {m['u_total_variation_per_s']:.1f} | {m['u_rms']:.3f} | "
+            f"{m['vel_rms_error']:.2e} | {m['acc_rms_error']:.2e} | "
+            f"{_fmt_len(m['mean_abs_error_m'])} | {m['diverged']} |")
+    lines += ["", "## Discussion", "", discussion.strip(), ""]
+    lines += ["## Parameters of the simulated bench", "",
+              "| parameter | value (SI) | unit and source |", "|---|---|---|"]
+    src = param_sources()
+    for name, val in asdict(plant).items():
+        lines.append(f"| `{name}` | {val:.6g} | {src.get(name, '')} |")
+    lines += ["", "Controllers, differentiators and trajectories:", ""]
+    for k, v in config.items():
+        if k not in ("command",):
+            lines.append(f"- `{k}`: {v}")
+    lines += ["", "## Figures", ""] + [f"- `figures/{Path(f).name}`" for f in figures] + [""]
+    Path(path).write_text("\n".join(lines))

@@ -1,0 +1,58 @@
+"""``ehservo paper``: run every experiment, write figures/, metrics.json and report.md."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from ..plant import BenchParams
+from .discussion import discussion
+from .figures import write_figures
+from .paper import EXPERIMENTS, run_experiment
+from .report import write_metrics_json, write_report
+
+__all__ = ["reproduce"]
+
+
+def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=None,
+              command: str = "ehservo paper") -> dict:
+    """Run the paper's experiments in simulation and write the outputs.
+
+    Parameters
+    ----------
+    out_dir : path of the output folder (created); files in it are replaced.
+    seed : sensor-noise seed. quick : shorten the runs (for tests).
+    progress : callable(done, total, label) or None, called before and after each run.
+
+    Returns
+    -------
+    dict with ``results`` (ID -> SimulationResult), ``metrics``, ``paths`` and
+    ``seconds`` (wall-clock time of the simulations).
+    """
+    out = Path(out_dir)
+    fig_dir = out / "figures"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    plant = BenchParams()
+    results, metrics = {}, {}
+    t0 = time.perf_counter()
+    total = len(EXPERIMENTS)
+    for i, exp in enumerate(EXPERIMENTS):
+        if progress:
+            progress(i, total, exp.id)
+        r = run_experiment(exp, seed=seed, quick=quick, plant_params=plant)
+        results[exp.id] = r
+        metrics[exp.id] = r.metrics
+    seconds = time.perf_counter() - t0
+    if progress:
+        progress(total, total, "figures")
+    figures = write_figures(results, fig_dir)
+    config = {"command": command, "seed": seed, "quick": quick,
+              "simulation_seconds": round(seconds, 2)}
+    for exp_id, r in results.items():
+        config[exp_id] = r.config
+    write_metrics_json(out / "metrics.json", metrics, config)
+    write_report(out / "report.md", metrics, plant, config, discussion(metrics, quick),
+                 figures)
+    return {"results": results, "metrics": metrics, "seconds": seconds,
+            "paths": {"figures": figures, "metrics": out / "metrics.json",
+                      "report": out / "report.md"}}
