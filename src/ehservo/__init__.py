@@ -8,6 +8,7 @@ from .differentiators import (
     SuperTwisting,
     differentiate,
 )
+from .simulation import SimulationResult, simulate
 
 __version__ = "0.1.0"
 
@@ -16,7 +17,9 @@ __all__ = [
     "CentralDifference",
     "Differentiator",
     "Levant",
+    "SimulationResult",
     "SuperTwisting",
     "__version__",
     "differentiate",
+    "simulate",
 ]

@@ -17,7 +17,7 @@ METRIC_NAMES = (
     "u_total_variation_per_s",  # sum |u[k] - u[k-1]| / duration [1/s]: the chattering measure
     "vel_rms_error",  # RMS of v_hat - v [m/s]
     "acc_rms_error",  # RMS of a_hat - a [m/s^2]
-    "diverged",  # any non-finite value, or |y - y_d| beyond the stroke (bool)
+    "diverged",  # any non-finite value, |y - y_d| beyond the stroke, or an end stop hit (bool)
 )
 
 
@@ -33,7 +33,9 @@ def compute_metrics(t, y, y_ref, u, v, a, v_hat, a_hat, *, stroke, t_from=0.0,
     ----------
     t : (N,) tick times [s]; y, y_ref : true and desired position [m]; u : input applied [-];
     v, a : true velocity [m/s] and acceleration [m/s^2]; v_hat, a_hat : their estimates.
-    stroke : float, cylinder stroke [m] (an error beyond it counts as divergence).
+    stroke : float, cylinder stroke [m]: an error beyond it, or the piston reaching an end
+        stop (|y| >= stroke / 2, never asked by a reference inside the stroke), counts as
+        divergence.
     t_from : float, start of the evaluation window [s] (skips the start-up transient).
     hold_mask : (N,) bool or None, where the reference holds after a motion (static error).
     completed : int or None, ticks the simulation completed (fewer than N: diverged).
@@ -47,7 +49,9 @@ def compute_metrics(t, y, y_ref, u, v, a, v_hat, a_hat, *, stroke, t_from=0.0,
     n = t.size if completed is None else int(completed)
     finite = np.isfinite(y[:n]) & np.isfinite(u[:n]) & np.isfinite(v_hat[:n])
     e_all = y[:n] - y_ref[:n]
-    diverged = (n < t.size) or (not finite.all()) or bool(np.any(np.abs(e_all[finite]) > stroke))
+    diverged = ((n < t.size) or (not finite.all())
+                or bool(np.any(np.abs(e_all[finite]) > stroke))
+                or bool(np.any(np.abs(y[:n][finite]) >= 0.5 * stroke)))
     w = (t[:n] >= t_from) & finite
     if not w.any():
         w = finite

@@ -1,0 +1,82 @@
+"""Speed of one 10 s closed-loop run (1 kHz control, RK4 plant, ARD in the loop).
+
+Usage: python benchmarks/bench_closed_loop.py [--ivp-seconds 1.0]
+
+Prints the first-call time (compilation or numba's cache), the best of 5 runs of
+``simulate()`` for 10 s of the quintic-after-hold trajectory with backstepping and the ARD,
+the real-time factor, and the ratio against the same loop written in Python around
+``scipy.integrate.solve_ivp`` restarted at each 1 ms tick (same sensors, same ARD, same
+control law; run for ``--ivp-seconds`` and scaled to 10 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ivp-seconds", type=float, default=1.0,
+                    help="simulated seconds of the solve_ivp reference (default 1)")
+    args = ap.parse_args(argv)
+    from scipy.integrate import solve_ivp
+
+    from ehservo import simulate
+    from ehservo.control import Backstepping, design_params
+    from ehservo.differentiators import ARD
+    from ehservo.plant import BenchParams, SensorParams, Sensors, rest_state, rhs
+    from ehservo.trajectories import HoldMoveHold
+
+    traj = HoldMoveHold(0.05, 1.0, hold_before=1.0, hold_after=8.0)  # 10 s
+    t0 = time.perf_counter()
+    simulate(traj, "backstepping", "ard", duration=0.01)
+    first = time.perf_counter() - t0
+    times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        res = simulate(traj, "backstepping", "ard", duration=10.0)
+        times.append(time.perf_counter() - t0)
+    best = min(times)
+    print(f"first call (compile or cache load): {first:.2f} s")
+    print(f"10 s closed loop (numba, 20 RK4 sub-steps per tick): best {best * 1e3:.1f} ms, "
+          f"median {np.median(times) * 1e3:.1f} ms of 5 -> {10.0 / best:.0f}x real time "
+          f"(mean |e| {res.metrics['mean_abs_error_m'] * 1e6:.1f} um)")
+
+    # the same loop in Python with solve_ivp restarted at each tick
+    plant = BenchParams()
+    law = Backstepping(model=design_params(plant))
+    d = ARD(1e-3)
+    sens = Sensors(plant, 0, SensorParams())
+    n = int(round(args.ivp_seconds / 1e-3))
+    noise = sens.noise_block(n)
+    adc = sens.adc_array()
+    bits = sens.sp.adc_bits
+
+    def q(x, lo, hi):
+        lsb = (hi - lo) / 2**bits
+        return lo + min(np.floor((min(max(x, lo), hi) - lo) / lsb + 0.5), 2**bits - 1) * lsb
+
+    x = rest_state(plant, 0.0)
+    t0 = time.perf_counter()
+    for k in range(n):
+        t = k * 1e-3
+        ref = traj.evaluate(t)
+        ym = q(x[0] + noise[k, 0], *adc[0])
+        p1m, p2m = q(x[2] + noise[k, 1], *adc[1]), q(x[3] + noise[k, 2], *adc[2])
+        pPm, pTm = q(plant.pP + noise[k, 3], *adc[3]), q(plant.pT + noise[k, 4], *adc[4])
+        z = d.step(ym)
+        u = law(ref, ym, p1m, p2m, pPm, pTm, z[1], z[2])
+        sol = solve_ivp(rhs, (t, t + 1e-3), x, args=(u, plant), method="RK45", rtol=1e-6,
+                        atol=1e-9)
+        x = sol.y[:, -1]
+    ivp = (time.perf_counter() - t0) * 10.0 / args.ivp_seconds
+    print(f"same loop with solve_ivp (RK45) restarted each tick: {ivp:.1f} s per 10 s "
+          f"(measured on {args.ivp_seconds:g} s, scaled) -> numba is {ivp / best:.0f}x faster")
+    print("targets: <= 50 ms per 10 s run (>= 200x real time)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,88 @@
+"""`ehservo paper --quick` and `ehservo run`, from the command line."""
+
+import json
+import math
+import subprocess
+import sys
+
+from click.testing import CliRunner
+
+from ehservo.cli import main
+from ehservo.experiments.report import COMPARISONS
+from ehservo.simulation import METRIC_NAMES
+
+IDS = ("sine-linear-ard", "sine-linear-central", "sine-backstepping-ard",
+       "sine-backstepping-central", "quintic-linear-ard", "quintic-backstepping-ard")
+
+
+def test_paper_quick_writes_everything(tmp_path):
+    out = tmp_path / "res"
+    r = subprocess.run([sys.executable, "-m", "ehservo.cli", "paper", "--quick", "--out",
+                        str(out)], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads((out / "metrics.json").read_text())
+    assert set(doc) == {"experiments", "paper", "config"}
+    assert set(doc["experiments"]) == set(IDS)
+    for exp_id, m in doc["experiments"].items():
+        assert tuple(m) == METRIC_NAMES, exp_id
+        for k, v in m.items():
+            assert v is None or isinstance(v, bool) or math.isfinite(v), (exp_id, k, v)
+    for exp_id in ("quintic-linear-ard", "quintic-backstepping-ard"):
+        assert doc["experiments"][exp_id]["static_error_m"] is not None
+    for exp_id, metric, value, _ in COMPARISONS:
+        assert doc["paper"][exp_id][metric] == value
+    report = (out / "report.md").read_text()
+    for s in ("0.850 mm", "0.390 mm", "80 um", "40 um", "0.940 mm", "0.380 mm"):
+        assert s in report, s
+    figs = sorted(p.name for p in (out / "figures").glob("*.png"))
+    assert len(figs) >= 16
+    assert any(f.startswith("fig02_") for f in figs) and any(f.startswith("fig17_")
+                                                            for f in figs)
+
+
+def test_run_writes_outputs_and_reads_toml(tmp_path):
+    toml = tmp_path / "p.toml"
+    toml.write_text("[plant]\nbeta = 1.2e9\n\n[model]\nbeta = 1.0e9\n")
+    out = tmp_path / "run"
+    r = CliRunner().invoke(main, ["run", "--trajectory", "quintic", "--controller", "linear",
+                                  "--params", str(toml), "--out", str(out), "--noise", "5"])
+    assert r.exit_code == 0, r.output
+    m = json.loads((out / "metrics.json").read_text())
+    assert tuple(m["metrics"]) == METRIC_NAMES
+    assert (out / "timeseries.csv").read_text().splitlines()[0].startswith("t [s],y_ref [m]")
+    assert (out / "run.png").stat().st_size > 10_000
+
+
+def test_run_bad_input_exit_2_without_traceback(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[plant]\nbeta = -1\n")
+    typo = tmp_path / "typo.toml"
+    typo.write_text("[plant]\nbetta = 1e9\n")
+    table = tmp_path / "table.toml"
+    table.write_text("[plnat]\nbeta = 1e9\n")
+    broken = tmp_path / "broken.toml"
+    broken.write_text("[plant\n")
+    cases = [
+        (["run", "--params", str(bad)], "beta must be > 0"),
+        (["run", "--params", str(typo)], "did you mean 'beta'"),
+        (["run", "--params", str(table)], "unknown table"),
+        (["run", "--params", str(broken)], "not valid TOML"),
+        (["run", "--params", str(tmp_path / "none.toml")], "file not found"),
+        (["run", "--duration", "-1"], "--duration"),
+        (["run", "--differentiator", "levant"], "needs --L"),
+        (["run", "--amplitude", "0"], "--amplitude"),
+    ]
+    for args, msg in cases:
+        r = CliRunner().invoke(main, args + ["--out", str(tmp_path / "o")])
+        assert r.exit_code == 2, (args, r.output)
+        assert msg in r.output, (args, r.output)
+        assert "Traceback" not in r.output
+
+
+def test_help_names_units():
+    for cmd in (["--help"], ["paper", "--help"], ["run", "--help"]):
+        r = CliRunner().invoke(main, cmd)
+        assert r.exit_code == 0
+    r = CliRunner().invoke(main, ["run", "--help"])
+    for unit in ("[mm]", "[Hz]", "[s]", "[um]", "[m/s^3]"):
+        assert unit in r.output, unit

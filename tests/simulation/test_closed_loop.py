@@ -1,0 +1,153 @@
+"""The sampled-data closed loop: plumbing, what the controllers see, and the issue's claims."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from ehservo import simulate
+from ehservo.control import LinearStateFeedback, design_params, linear_u
+from ehservo.differentiators import ARD, CentralDifference
+from ehservo.experiments import paper_trajectories
+from ehservo.plant import BenchParams, SensorParams
+from ehservo.simulation import METRIC_NAMES
+from ehservo.trajectories import Sine
+
+PERFECT = SensorParams(y_noise=0.0, p_acc=0.0, pP_acc=0.0, pT_acc=0.0, adc_bits=40)
+TRAJ = paper_trajectories(quick=True)
+
+
+def _ideal_plant():
+    """A bench the design model describes: valve 20x faster than the bench's, orifice
+    square root not regularised (the model's chi of eq. (10) is the exact root)."""
+    return replace(BenchParams(), omega_v=2 * math.pi * 20e3, rate_v=1e7, p_reg=1.0)
+
+
+def test_plumbing_perfect_measurements_and_matching_model():
+    """Noise-free sensors, the controller's model = the plant, the ARD in the loop: as the
+    control period shrinks the sampled loop approaches the continuous design and the error
+    on the sine goes to zero (below 10 um at 20 kHz; about first order in dt)."""
+    p = _ideal_plant()
+    tr = Sine(0.05, 0.5, phase=-math.pi / 2, duration=3.0)
+    errs = {}
+    for dt in (1e-4, 5e-5):
+        r = simulate(tr, "backstepping", "ard", sensor_params=PERFECT, plant_params=p,
+                     model_params=p, dt=dt, n_sub=int(round(dt / 5e-6)))
+        errs[dt] = r.metrics
+        assert not r.metrics["diverged"]
+    assert errs[5e-5]["max_abs_error_m"] < 10e-6
+    assert errs[5e-5]["mean_abs_error_m"] < 0.7 * errs[1e-4]["mean_abs_error_m"]
+
+
+def test_controller_sees_only_measurements_and_estimates():
+    """The recorded input is the control law applied to the recorded measured position and
+    the estimates (no true velocity or acceleration), and the estimates are the
+    differentiator run on the measured position alone."""
+    law = LinearStateFeedback.design(design_params(BenchParams()))
+    tr = TRAJ["sine"]
+    for delay in (False, True):
+        r = simulate(tr, law, "ard", seed=3, delay=delay)
+        z = ARD(1e-3).run(r.y_meas)
+        np.testing.assert_array_equal(z[:, 1], r.v_hat)
+        np.testing.assert_array_equal(z[:, 2], r.a_hat)
+        g = law.gains_array()
+        u = np.array([linear_u(r.y_ref[k], r.v_ref[k], r.a_ref[k], r.jerk_ref[k], r.y_meas[k],
+                               r.v_hat[k], r.a_hat[k], g) for k in range(r.t.size)])
+        if delay:
+            np.testing.assert_array_equal(r.u[1:], u[:-1])
+            assert r.u[0] == 0.0
+        else:
+            np.testing.assert_array_equal(r.u, u)
+    rc = simulate(tr, law, "central", seed=3)
+    np.testing.assert_array_equal(CentralDifference(1e-3).run(rc.y_meas)[:, 1], rc.v_hat)
+
+
+def test_runs_repeat_exactly_with_a_seed():
+    a = simulate(TRAJ["quintic"], "backstepping", "ard", seed=7)
+    b = simulate(TRAJ["quintic"], "backstepping", "ard", seed=7)
+    c = simulate(TRAJ["quintic"], "backstepping", "ard", seed=8)
+    np.testing.assert_array_equal(a.y, b.y)
+    assert not np.array_equal(a.y_meas, c.y_meas)
+
+
+def test_metrics_names_and_static_error_window():
+    rs = simulate(TRAJ["sine"], "linear", "ard")
+    rq = simulate(TRAJ["quintic"], "linear", "ard")
+    assert tuple(rs.metrics) == METRIC_NAMES
+    assert rs.metrics["static_error_m"] is None  # no hold after a motion
+    hold = TRAJ["quintic"].hold_mask(rq.t, settle=0.2)
+    assert rq.metrics["static_error_m"] == pytest.approx(np.mean(np.abs(rq.error[hold])))
+    for m in (rs.metrics, rq.metrics):
+        assert all(v is None or isinstance(v, bool) or math.isfinite(v) for v in m.values())
+    tv = np.sum(np.abs(np.diff(rs.u[rs.t >= 1.0]))) / (rs.t[-1] - 1.0)
+    assert rs.metrics["u_total_variation_per_s"] == pytest.approx(tv)
+
+
+def test_divergence_is_flagged_not_hidden():
+    """A destabilising design (negative velocity feedback gain: positive feedback) drives the
+    piston into an end stop; that is reported as diverged, with finite metrics."""
+    law = LinearStateFeedback(K_y=100.0, K_v=-50.0, K_a=0.0)
+    r = simulate(TRAJ["sine"], law, "ard")
+    assert r.metrics["diverged"]
+    assert all(v is None or isinstance(v, bool) or math.isfinite(v)
+               for v in r.metrics.values())
+
+
+@pytest.mark.parametrize("controller", ["linear", "backstepping"])
+def test_ard_chatters_less_than_central_difference(controller):
+    tr = paper_trajectories()["sine"]
+    ard = simulate(tr, controller, "ard").metrics
+    cd = simulate(tr, controller, "central").metrics
+    assert ard["u_total_variation_per_s"] < cd["u_total_variation_per_s"]
+    assert ard["acc_rms_error"] < cd["acc_rms_error"]
+
+
+def test_backstepping_tracks_the_sine_better_than_linear():
+    tr = paper_trajectories()["sine"]
+    lin = simulate(tr, "linear", "ard").metrics
+    bs = simulate(tr, "backstepping", "ard").metrics
+    assert bs["mean_abs_error_m"] < lin["mean_abs_error_m"]
+
+
+MISMATCH = {
+    "beta+20%": lambda p: {"beta": 1.2 * p.beta},
+    "beta-20%": lambda p: {"beta": 0.8 * p.beta},
+    "friction+20%": lambda p: {"F_C": 1.2 * p.F_C, "F_S": 1.2 * p.F_S, "b": 1.2 * p.b},
+    "R+20%": lambda p: {"R": 1.2 * p.R},
+    "R-20%": lambda p: {"R": 0.8 * p.R},
+    "all+20%": lambda p: {"beta": 1.2 * p.beta, "R": 1.2 * p.R, "F_C": 1.2 * p.F_C,
+                          "F_S": 1.2 * p.F_S, "b": 1.2 * p.b},
+}
+
+
+@pytest.mark.parametrize("controller", ["linear", "backstepping"])
+@pytest.mark.parametrize("case", sorted(MISMATCH))
+def test_robust_to_20_percent_model_errors(controller, case):
+    plant = BenchParams()
+    model = replace(design_params(plant), **MISMATCH[case](plant))
+    for name in ("sine", "quintic"):
+        m = simulate(paper_trajectories()[name], controller, "ard",
+                     model_params=model).metrics
+        assert not m["diverged"], (name, m)
+        assert m["max_abs_error_m"] < 5e-3, (name, m)  # 10 % of the 50 mm motion
+
+
+def test_result_to_pandas_and_plot(tmp_path):
+    r = simulate(TRAJ["quintic"], "backstepping", "ard")
+    pytest.importorskip("pandas")
+    df = r.to_pandas()
+    assert list(df.columns)[:3] == ["y_ref", "y", "y_meas"] and len(df) == r.t.size
+    r.plot(tmp_path / "r.png")
+    assert (tmp_path / "r.png").stat().st_size > 10_000
+
+
+def test_bad_arguments_raise_clear_errors():
+    with pytest.raises(ValueError, match="unknown controller"):
+        simulate(TRAJ["sine"], "pid")
+    with pytest.raises(ValueError, match="needs differentiator_options"):
+        simulate(TRAJ["sine"], "linear", "levant")
+    with pytest.raises(ValueError, match="no acceleration"):
+        simulate(TRAJ["sine"], "linear", CentralDifference(1e-3, order=1))
+    with pytest.raises(ValueError, match="duration"):
+        simulate(TRAJ["sine"], "linear", duration=-1.0)
