@@ -151,3 +151,15 @@ def test_bad_arguments_raise_clear_errors():
         simulate(TRAJ["sine"], "linear", CentralDifference(1e-3, order=1))
     with pytest.raises(ValueError, match="duration"):
         simulate(TRAJ["sine"], "linear", duration=-1.0)
+
+
+def test_linear_law_error_matches_its_transfer_function():
+    """The paper-form linear law lags a sine by its closed-loop error transfer function
+    1 - b0 K_y / D(s); the simulated nonlinear loop with sensors and the ARD must land on
+    that linear prediction."""
+    from ehservo.experiments.discussion import linear_sine_error_prediction
+
+    law = LinearStateFeedback.design(design_params(BenchParams()))
+    pred = linear_sine_error_prediction(law, 0.05, 0.5)
+    m = simulate(paper_trajectories()["sine"], law, "ard").metrics
+    assert m["mean_abs_error_m"] == pytest.approx(pred, rel=0.05)

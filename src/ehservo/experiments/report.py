@@ -15,9 +15,9 @@ __all__ = ["param_sources", "write_metrics_json", "write_report", "COMPARISONS"]
 
 #: (experiment ID, metric, paper value [SI], label) of every number the paper reports
 COMPARISONS = (
-    ("sine-linear-ard", "mean_abs_error_m", 0.85e-3, "sine, linear law, mean |error|"),
+    ("sine-linear-ard", "mean_abs_error_m", 0.85e-3, "sine, linear law, mean abs error"),
     ("sine-backstepping-ard", "mean_abs_error_m", 0.39e-3,
-     "sine, backstepping, mean |error|"),
+     "sine, backstepping, mean abs error"),
     ("quintic-linear-ard", "static_error_m", 80e-6, "polynomial, linear law, static error"),
     ("quintic-backstepping-ard", "static_error_m", 40e-6,
      "polynomial, backstepping, static error"),

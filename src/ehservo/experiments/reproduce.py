@@ -6,9 +6,9 @@ import time
 from pathlib import Path
 
 from ..plant import BenchParams
-from .discussion import discussion
+from .discussion import discussion, linear_sine_error_prediction
 from .figures import write_figures
-from .paper import EXPERIMENTS, run_experiment
+from .paper import EXPERIMENTS, SINE_AMPLITUDE, SINE_FREQUENCY, run_experiment
 from .report import write_metrics_json, write_report
 
 __all__ = ["reproduce"]
@@ -51,8 +51,16 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
     for exp_id, r in results.items():
         config[exp_id] = r.config
     write_metrics_json(out / "metrics.json", metrics, config)
-    write_report(out / "report.md", metrics, plant, config, discussion(metrics, quick),
-                 figures)
+    lin = results["sine-linear-ard"]
+    pred = None
+    if lin is not None:
+        from ..control import LinearStateFeedback, design_params
+
+        law = LinearStateFeedback.design(design_params(plant))
+        pred = linear_sine_error_prediction(law, SINE_AMPLITUDE, SINE_FREQUENCY)
+        config["linear_law_predicted_mean_abs_error_m"] = pred
+    write_report(out / "report.md", metrics, plant, config,
+                 discussion(metrics, quick, pred), figures)
     return {"results": results, "metrics": metrics, "seconds": seconds,
             "paths": {"figures": figures, "metrics": out / "metrics.json",
                       "report": out / "report.md"}}
