@@ -47,12 +47,23 @@ def _error(r, title, path, written):
 
 def _estimates(runs, true_run, key, title, ylabel, path, written, ref=None, ylim=None):
     fig, ax = _panel(title, ylabel)
+    # the simulated true value first, in grey (in closed loop it carries the hydraulic
+    # mode's ringing), then the estimates, then the desired value (as in the paper's figures)
+    ax.plot(true_run.t, getattr(true_run, key) * 1e3, color="0.6", lw=0.5, alpha=0.35,
+            label="true (simulation, with the hydraulic mode's ringing)", zorder=1)
     for label, r in runs:
         ax.plot(r.t, getattr(r, key + "_hat") * 1e3, lw=0.6, label=f"estimated, {label}",
-                alpha=0.6 if label.startswith("classic") else 1.0)
-    ax.plot(true_run.t, getattr(true_run, key) * 1e3, "k", lw=0.9, label="true (simulation)")
-    if ref is not None:
-        ax.plot(true_run.t, ref * 1e3, "k--", lw=0.9, label="desired")
+                alpha=0.6 if label.startswith("classic") else 1.0, zorder=2)
+    desired = ref if ref is not None else getattr(true_run, key + "_ref")
+    ax.plot(true_run.t, desired * 1e3, "k--", lw=0.9, label="desired", zorder=3)
+    if ylim is None and key == "a":
+        # scale to the estimates and the reference; the true acceleration's hydraulic ringing
+        # (lightly damped 285 Hz mode) would otherwise flatten everything: it is clipped
+        import numpy as np
+
+        top = max([float(np.percentile(np.abs(r.a_hat), 99.9)) for _, r in runs]
+                  + [float(np.abs(desired).max())]) * 1.3e3
+        ylim = (-top, top)
     if ylim is not None:
         ax.set_ylim(*ylim)
     ax.legend(fontsize=8, loc="upper right")
