@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from ..control import LinearStateFeedback, design_params
 from ..plant import BenchParams
 from .discussion import discussion, linear_sine_error_prediction
 from .figures import write_figures
@@ -51,14 +52,10 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
     for exp_id, r in results.items():
         config[exp_id] = r.config
     write_metrics_json(out / "metrics.json", metrics, config)
-    lin = results["sine-linear-ard"]
-    pred = None
-    if lin is not None:
-        from ..control import LinearStateFeedback, design_params
-
-        law = LinearStateFeedback.design(design_params(plant))
-        pred = linear_sine_error_prediction(law, SINE_AMPLITUDE, SINE_FREQUENCY)
-        config["linear_law_predicted_mean_abs_error_m"] = pred
+    # the linear law's lag on the sine, predicted from its closed-loop transfer function
+    law = LinearStateFeedback.design(design_params(plant))
+    pred = linear_sine_error_prediction(law, SINE_AMPLITUDE, SINE_FREQUENCY)
+    config["linear_law_predicted_mean_abs_error_m"] = pred
     write_report(out / "report.md", metrics, plant, config,
                  discussion(metrics, quick, pred), figures)
     return {"results": results, "metrics": metrics, "seconds": seconds,

@@ -21,6 +21,7 @@ from ..differentiators.ard import ard_step
 from ..differentiators.central import central_step
 from ..differentiators.levant import levant_step
 from ..plant import advance, rhs_scalar
+from ..plant.params import I_PP, I_PT
 
 __all__ = ["closed_loop", "REC_COLUMNS", "DIFF_KINDS", "CTRL_KINDS"]
 
@@ -77,8 +78,8 @@ def closed_loop(ref, x0, p, n_sub, dt, pm, ctrl_kind, ctrl_gains, diff_kind, dif
     z = np.empty(3)
     u_prev = 0.0
     n = ref.shape[0]
-    pP_true = p[7]
-    pT_true = p[8]
+    pP_true = p[I_PP]
+    pT_true = p[I_PT]
     for k in range(n):
         y, v, p1, p2 = x[0], x[1], x[2], x[3]
         d = rhs_scalar(x[0], x[1], x[2], x[3], x[4], x[5], u_prev, p)
