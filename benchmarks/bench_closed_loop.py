@@ -32,7 +32,7 @@ def main(argv=None):
 
     traj = HoldMoveHold(0.05, 1.0, hold_before=1.0, hold_after=8.0)  # 10 s
     t0 = time.perf_counter()
-    simulate(traj, "backstepping", "ard", duration=0.01)
+    simulate(traj, "backstepping", "ard", duration=0.01, metrics_from=0.0)
     first = time.perf_counter() - t0
     times = []
     for _ in range(5):

@@ -21,7 +21,8 @@ def test_paper_quick_writes_everything(tmp_path):
                         str(out)], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     doc = json.loads((out / "metrics.json").read_text())
-    assert set(doc) == {"experiments", "paper", "config"}
+    assert set(doc) == {"experiments", "paper", "config", "studies"}
+    assert doc["config"]["trajectories"]["sine"]["amplitude_m"] == 0.05
     assert set(doc["experiments"]) == set(IDS)
     for exp_id, m in doc["experiments"].items():
         assert tuple(m) == METRIC_NAMES, exp_id
@@ -71,12 +72,26 @@ def test_run_bad_input_exit_2_without_traceback(tmp_path):
         (["run", "--duration", "-1"], "--duration"),
         (["run", "--differentiator", "levant"], "needs --L"),
         (["run", "--amplitude", "0"], "--amplitude"),
+        (["run", "--amplitude", "400"], "does not fit the stroke"),
+        (["run", "--frequency", "1e6"], "Nyquist"),
+        (["run", "--duration", "0.5"], "must exceed metrics_from"),
+        (["run", "--seed", "-1"], "-1"),
     ]
     for args, msg in cases:
         r = CliRunner().invoke(main, args + ["--out", str(tmp_path / "o")])
         assert r.exit_code == 2, (args, r.output)
         assert msg in r.output, (args, r.output)
         assert "Traceback" not in r.output
+
+
+def test_unwritable_output_folder_is_a_clear_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    for cmd in (["paper", "--quick", "--out", str(blocker / "sub")],
+                ["run", "--out", str(blocker / "sub")]):
+        r = CliRunner().invoke(main, cmd)
+        assert r.exit_code == 2, r.output
+        assert "cannot write there" in r.output and "Traceback" not in r.output
 
 
 def test_help_names_units():

@@ -15,7 +15,7 @@ __all__ = ["paper"]
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=Path("results"),
               show_default=True,
               help="Output folder: figures/ (PNG), metrics.json, report.md (replaced if present).")
-@click.option("--seed", type=int, default=0, show_default=True,
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
               help="Seed of the sensor noise (runs repeat exactly).")
 @click.option("--quick", is_flag=True,
               help="Shortened runs (3 s sine, 3 s polynomial) for tests and a first look.")
@@ -41,9 +41,13 @@ def paper(out_dir: Path, seed: int, quick: bool):
         def cb(done, total, label):
             prog.update(task, completed=done, total=total, description=f"simulating {label}")
 
-        res = reproduce(out_dir, seed=seed, quick=quick, progress=cb,
-                        command="ehservo paper" + (" --quick" if quick else "")
-                        + (f" --seed {seed}" if seed else "") + f" --out {out_dir}")
+        try:
+            res = reproduce(out_dir, seed=seed, quick=quick, progress=cb,
+                            command="ehservo paper" + (" --quick" if quick else "")
+                            + (f" --seed {seed}" if seed else "") + f" --out {out_dir}")
+        except OSError as exc:
+            raise InputError(f"--out {out_dir}: cannot write there ({exc.strerror or exc})"
+                             ) from None
     m = res["metrics"]
     con.print(f"simulated 6 runs in {res['seconds']:.1f} s")
     for exp_id, d in m.items():

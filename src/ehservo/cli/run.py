@@ -77,13 +77,15 @@ def _apply(cls_obj, table: dict, where: str):
                    "model), [sensors], [ard], [controller]; SI units, field names of "
                    "BenchParams, SensorParams, ARDParams and the controller classes.")
 @click.option("--delay", is_flag=True, help="One-sample computation delay.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Sensor-noise seed.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Sensor-noise seed.")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path),
               default=Path("results/run"), show_default=True,
               help="Output folder: metrics.json, timeseries.csv, run.png.")
 def run(trajectory, amplitude, frequency, distance, move_time, controller, differentiator,
         lipschitz, duration, noise, params_path, delay, seed, out_dir):
     """Simulate one closed-loop experiment and write its metrics, time series and figure."""
+    from ..control import design_params
     from ..differentiators import ARDParams
     from ..plant import BenchParams, SensorParams
     from ..simulation import simulate
@@ -102,7 +104,9 @@ def run(trajectory, amplitude, frequency, distance, move_time, controller, diffe
     ov = _load_overrides(params_path)
     where = f"--params {params_path}"
     plant = _apply(BenchParams(), ov.get("plant", {}), f"{where} [plant]")
-    model = _apply(plant, ov["model"], f"{where} [model]") if "model" in ov else None
+    # the controller's model: the design model of the plant (smoothed friction), overridden
+    model = (_apply(design_params(plant), ov["model"], f"{where} [model]")
+             if "model" in ov else None)
     sp = _apply(SensorParams(), ov.get("sensors", {}), f"{where} [sensors]")
     if noise is not None:
         sp = replace(sp, y_noise=noise * 1e-6)
@@ -114,6 +118,16 @@ def run(trajectory, amplitude, frequency, distance, move_time, controller, diffe
         if lipschitz is None:
             raise InputError("--differentiator levant needs --L (a bound on |y'''|, m/s^3)")
         d_opts = {"L": lipschitz}
+    half = 0.5 * plant.l
+    if trajectory == "sine" and amplitude * 1e-3 >= half:
+        raise InputError(f"--amplitude {amplitude} mm does not fit the stroke "
+                         f"(+-{half * 1e3:.0f} mm)")
+    if trajectory == "quintic" and distance * 1e-3 >= half:
+        raise InputError(f"--distance {distance} mm does not fit the stroke from mid-stroke "
+                         f"({half * 1e3:.0f} mm)")
+    if frequency >= 0.5 / 1e-3:
+        raise InputError(f"--frequency {frequency} Hz is not below the 500 Hz Nyquist "
+                         "frequency of the 1 kHz loop")
     if trajectory == "sine":
         traj = Sine(amplitude * 1e-3, frequency, phase=-math.pi / 2,
                     duration=duration or 10.0)
@@ -126,11 +140,15 @@ def run(trajectory, amplitude, frequency, distance, move_time, controller, diffe
                        controller_options=ov.get("controller"))
     except (ValueError, TypeError) as exc:
         raise InputError(str(exc)) from None
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "metrics.json").write_text(json.dumps(
-        {"metrics": res.metrics, "config": res.config}, indent=2, default=str) + "\n")
-    _write_csv(out_dir / "timeseries.csv", res)
-    res.plot(out_dir / "run.png", title=f"{trajectory}, {controller}, {differentiator}")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "metrics.json").write_text(json.dumps(
+            {"metrics": res.metrics, "config": res.config}, indent=2, default=str) + "\n")
+        _write_csv(out_dir / "timeseries.csv", res)
+        res.plot(out_dir / "run.png", title=f"{trajectory}, {controller}, {differentiator}")
+    except OSError as exc:
+        raise InputError(f"--out {out_dir}: cannot write there ({exc.strerror or exc})"
+                         ) from None
     con = console()
     for k, v in res.metrics.items():
         con.print(f"  {k:26s} {v}")

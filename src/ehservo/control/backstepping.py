@@ -40,23 +40,29 @@ Design-model friction: f3 contains ``hdot = h'(v) a``. The bench's smoothed dry 
 estimate that term chatters near velocity reversals. :func:`design_params` therefore gives
 the controller's model ``v_tanh = 0.02 m/s`` (``h'(0) = 3e3 N s/m``) by default.
 
-Default gains (c1, c2, c3) = (30, 1000, 1000) [1/s]: the continuous-time design of eq. (16)
+Default gains (c1, c2, c3) = (50, 700, 700) [1/s]. The continuous-time design of eq. (16)
 cancels the hydraulic stiffness ``S^2 beta / M (1/V1 + 1/V2) v`` (omega_h ~ 1770 rad/s,
-285 Hz) by velocity feedback. At 1 kHz with zero-order hold (omega_h T ~ 1.8 rad) that
-cancellation is poor: the sampled loop of the linearised plant (with the 1 kHz spool) with
-c1 = c2 = c3 = 20 has its dominant poles at about -0.4 +- 2j rad/s (nearly marginal), far
-from the designed -20; with (30, 500, 500) the dominant pair is at about -45 +- 21j rad/s
-with exact states. With the ARD in the loop, (30, 500, 500) is not enough: when the
-reference holds, the ARD's gains fall (its time scale rises towards T_f = 30 ms) and the
-loop oscillates at about 5 Hz (0.2-0.4 mm at rest on the simulated bench). Raising the
-inner gains c2 = c3 towards omega_h removes that oscillation and makes the loop tolerate
-+-20 % errors in R and beta (closed-loop simulations, tests/simulation). We stop at 1000
-(0.56 omega_h at mid-stroke): with exact states, regulation at y = 0 and 0.05 m still
-converges to rounding error, while 1600 is unstable with exact states (it only works behind
-the ARD's low-pass), and beyond about 2500 the input chatters. The paper's "velocity and
-acceleration gains about 20 and 10" are in unstated units; they are not used.
-Warning: away from mid-stroke omega_h grows (2100 rad/s at |y| = 0.1 m); at |y| = 0.08 m the
-exact-state regulation stalls at a few tens of um. No c stays usable near the stroke ends.
+285 Hz) by velocity feedback, which a 1 kHz zero-order hold does poorly (omega_h T ~ 1.8 rad):
+with c1 = c2 = c3 = 20 the sampled loop of the linearised plant (with the 1 kHz spool, exact
+states) has its dominant poles at about -0.4 +- 2j rad/s (nearly marginal); with
+(30, 500, 500) at about -45 +- 21j rad/s. Two limits bound the inner gains:
+
+- with exact states the sampled loop in motion (friction slope h' = 0 in f3) is stable only
+  for c2 = c3 up to about 700 over |y| <= 0.05 m (the inner acceleration loop has
+  k3 = c1 + c2 + c3 and k3 T must stay well below 2; (30, 1000, 1000) limit-cycles at 500 Hz
+  with exact states and only works behind the ARD's low-pass) -- checked by
+  tests/simulation (exact-state sine tracking without chattering);
+- with the ARD in the loop, low inner gains (c2 = c3 = 500 or less) leave a slow oscillation
+  (about 5 Hz, 0.2-0.3 mm) when the reference holds: the ARD does not deliver the 285 Hz
+  content of the acceleration the law uses to damp the hydraulic mode, and its gains fall at
+  rest.
+(50, 700, 700) is the best compromise found in closed-loop simulations of the paper's
+trajectories (exact states: 30 um mean error on the 50 mm sine; with the ARD: 72 um).
+Sensitivity: the law divides by the model's g3, so a valve gain R 20 % lower in the model
+than in the plant raises the loop gain by 25 % and the loop chatters (reported by
+``ehservo paper``). The paper's "velocity and acceleration gains about 20 and 10" are in
+unstated units; they are not used. Away from mid-stroke omega_h grows (2100 rad/s at
+|y| = 0.1 m) and no c stays usable near the stroke ends.
 """
 
 from __future__ import annotations
@@ -159,16 +165,16 @@ class Backstepping:
 
     Parameters
     ----------
-    c1, c2, c3 : float, error-system gains of eq. (18) [1/s], > 0 (defaults 30, 1000, 1000,
+    c1, c2, c3 : float, error-system gains of eq. (18) [1/s], > 0 (defaults 50, 700, 700,
         chosen for the 1 kHz sampled loop; see the module docstring).
     eps_g : float, floor of g3 as a fraction of its balanced-pressure value, in (0, 1].
     model : BenchParams or None, the controller's design model; None gives
         ``design_params(BenchParams())`` (smoothed friction, :func:`design_params`).
     """
 
-    c1: float = 30.0
-    c2: float = 1000.0
-    c3: float = 1000.0
+    c1: float = 50.0
+    c2: float = 700.0
+    c3: float = 700.0
     eps_g: float = 0.05
     model: BenchParams | None = field(default=None)
 

@@ -7,10 +7,6 @@ import math
 __all__ = ["discussion", "linear_sine_error_prediction"]
 
 
-def _g(m, exp, key):
-    return m.get(exp, {}).get(key)
-
-
 def linear_sine_error_prediction(law, amplitude: float, frequency: float) -> float:
     """Mean abs tracking error [m] of the linear law (22) (paper form) on a sine, from the
     linear closed loop: |1 - b0 K_y / D(j w)| A 2 / pi with D the closed-loop polynomial."""
@@ -23,68 +19,124 @@ def linear_sine_error_prediction(law, amplitude: float, frequency: float) -> flo
     return abs(e) * amplitude * 2.0 / math.pi
 
 
-def discussion(m: dict, quick: bool = False, pred: float | None = None) -> str:
-    """Paragraphs comparing the simulated metrics ``m`` (ID -> metrics) with the paper;
-    ``pred`` is the linear-model prediction of the linear law's mean abs error [m]."""
+def _g(m, exp, key):
+    return m.get(exp, {}).get(key)
+
+
+def _order(lin, bs, what):
+    if lin is None or bs is None:
+        return ""
+    if bs < lin:
+        return f"backstepping is better on {what}, as in the paper"
+    return f"backstepping is NOT better on {what}: the paper's ordering is reversed here"
+
+
+def _um(x):
+    return f"{x * 1e6:.0f} um" if abs(x) < 1e-4 else f"{x * 1e3:.3f} mm"
+
+
+def discussion(m: dict, quick: bool = False, pred: float | None = None,
+               studies: dict | None = None, w_c: float | None = None,
+               zeta_h: float | None = None) -> str:
+    """Paragraphs comparing the simulated metrics ``m`` (ID -> metrics) with the paper.
+
+    ``pred``: linear-model prediction of the linear law's mean abs error on the sine [m];
+    ``studies``: the output of :func:`ehservo.experiments.studies.run_studies`;
+    ``w_c``: the linear law's slowest closed-loop pole [rad/s]; ``zeta_h``: damping ratio of
+    the plant's hydraulic mode at rest (linearised).
+    """
     out = []
     la, ba = _g(m, "sine-linear-ard", "mean_abs_error_m"), _g(m, "sine-backstepping-ard",
                                                               "mean_abs_error_m")
     if la and ba:
-        verdict = ("agrees with the paper's finding that backstepping tracks better"
-                   if ba < la else "does NOT reproduce the paper's ordering")
         out.append(
-            f"Sine: mean |error| {la * 1e3:.3f} mm with the linear law and {ba * 1e3:.3f} mm "
-            f"with backstepping (ratio {la / ba:.2f}; paper 0.85 / 0.39 = 2.18); the simulation "
-            f"{verdict}. The linear law (22) feeds back v and a without their references, so "
-            "on a moving reference it lags: with its closed-loop polynomial the error is "
-            "1 - b0 K_y / (s^3 + q2 s^2 + q1 s + q0) times the reference, "
-            + (f"which predicts {pred * 1e3:.3f} mm of mean abs error on this sine (linear "
-               "model, no noise), " if pred else "")
-            + "set by its slow pole (50 rad/s by default). Backstepping uses the reference "
-            "derivatives and cancels the model's f3 through g3 (eq. (16)); the simulated plant "
-            "is described by that model almost exactly (only the smoothed friction and the "
-            "spool dynamics differ), which is why it does much better here than on the "
-            "paper's bench, whose perforated block and valves the model leaves out.")
+            f"Sine: mean abs error {_um(la)} (linear) and {_um(ba)} (backstepping), ratio "
+            f"{la / ba:.1f} (paper 0.85 / 0.39 = 2.2); {_order(la, ba, 'the sine')}. The "
+            "linear law (22) feeds back v and a without their references, so it lags the "
+            "sine by its closed-loop error transfer 1 - b0 K_y / (s^3 + q2 s^2 + q1 s + q0)"
+            + (f", which predicts {_um(pred)} (linear model, no noise)" if pred else "")
+            + ": its error is set by its slowest pole (a design choice"
+            + (f", {w_c:.0f} rad/s here" if w_c else "")
+            + "; the error scales as its inverse). Backstepping uses the reference derivatives "
+            "and cancels the model's f3 through g3 (eq. (16)).")
     for ctrl in ("linear", "backstepping"):
         tva = _g(m, f"sine-{ctrl}-ard", "u_total_variation_per_s")
         tvc = _g(m, f"sine-{ctrl}-central", "u_total_variation_per_s")
         if tva is not None and tvc is not None:
-            dv = _g(m, f"sine-{ctrl}-central", "diverged")
             ea = _g(m, f"sine-{ctrl}-ard", "mean_abs_error_m")
             ec = _g(m, f"sine-{ctrl}-central", "mean_abs_error_m")
+            dv = _g(m, f"sine-{ctrl}-central", "diverged")
             out.append(
                 f"Chattering, {ctrl} law: total variation of u {tva:.1f} 1/s with the ARD and "
                 f"{tvc:.1f} 1/s with the classic scheme (x{tvc / max(tva, 1e-12):.1f}); mean "
-                f"abs error {ea * 1e3:.3f} mm and {ec * 1e3:.3f} mm"
+                f"abs error {_um(ea)} and {_um(ec)}"
                 + ("; with the classic scheme the loop diverged." if dv else ".")
-                + " The classic scheme's acceleration noise (about eps / Te^2 with +-10 um "
-                "LVDT noise at 1 kHz) enters the law through the acceleration gain."
-                + (" The paper calls backstepping with the classic scheme unusable; in this "
-                   "simulation, with these gains, it is usable but its input varies several "
-                   "times more." if ctrl == "backstepping" and not dv else ""))
+                + " The classic scheme's acceleration noise (of order eps / Te^2 for LVDT noise "
+                "eps at the period Te) enters the law through its acceleration gain."
+                + (" The paper calls backstepping with the classic scheme unusable; here, with "
+                   "these gains, it runs, with an input that varies several times more."
+                   if ctrl == "backstepping" and not dv else ""))
     ql, qb = _g(m, "quintic-linear-ard", "static_error_m"), _g(m, "quintic-backstepping-ard",
                                                                "static_error_m")
+    ex_st = None
+    if studies:
+        ex = studies["gains"].get("default (50, 700, 700), exact")
+        ex_st = ex.get("quintic static_error_m") if ex else None
     if ql is not None and qb is not None:
         out.append(
-            f"Polynomial: static error {ql * 1e6:.0f} um (linear) and {qb * 1e6:.0f} um "
-            f"(backstepping), paper 80 and 40 um. In the simulation the static error is set "
-            "by the sensor noise and quantisation (about 5 um LSB, +-10 um noise), the "
-            "differentiator's noise fed back through the gains, and the dry friction model; "
-            "the bench's real friction and valve offsets are not modelled, so these numbers "
-            "are a floor rather than a prediction.")
+            f"Polynomial, static error: {_um(ql)} (linear) and {_um(qb)} (backstepping), "
+            f"paper 80 and 40 um; {_order(ql, qb, 'the static error')}. The simulated bench "
+            "has no valve offset or null drift and a smooth friction model, so the linear law "
+            "(a stiff position loop at rest) holds the position to below the sensor's "
+            "resolution; the backstepping loop, fed by the ARD, keeps a slow oscillation at "
+            "rest (see the figure of its error)"
+            + (f", while fed the true states it holds {_um(ex_st)} (table above): the "
+               "difference is the estimates -- most likely the 285 Hz content of the "
+               "acceleration, which the law uses to damp the hydraulic mode and the ARD "
+               "does not track" if ex_st is not None else "") + ".")
     mq_l = _g(m, "quintic-linear-ard", "max_abs_error_m")
     mq_b = _g(m, "quintic-backstepping-ard", "max_abs_error_m")
     if mq_l and mq_b:
         out.append(
-            f"Polynomial, maximum dynamic error: {mq_l * 1e3:.3f} mm (linear) and "
-            f"{mq_b * 1e3:.3f} mm (backstepping), paper 0.94 and 0.38 mm.")
+            f"Polynomial, maximum dynamic error: {_um(mq_l)} (linear) and {_um(mq_b)} "
+            f"(backstepping), paper 0.94 and 0.38 mm; {_order(mq_l, mq_b, 'the dynamic error')}.")
+    if studies:
+        g = studies["gains"]
+        hi_ard = g.get("high (30, 1000, 1000), ard")
+        hi_ex = g.get("high (30, 1000, 1000), exact")
+        df_ex = g.get("default (50, 700, 700), exact")
+        if hi_ard and hi_ex and df_ex:
+            out.append(
+                "Gains and estimator interact: the high-gain set gives "
+                f"{_um(hi_ard['mean_abs_error_m'])} behind the ARD but, fed the true states, "
+                f"its input varies {hi_ex['u_total_variation_per_s']:.0f} 1/s (a limit "
+                "cycle at the sampling rate: it only works behind the ARD's low-pass), which is "
+                "why the default is the lower set (with the true states: "
+                f"{_um(df_ex['mean_abs_error_m'])}, "
+                f"{df_ex['u_total_variation_per_s']:.1f} 1/s).")
+        mm = studies["mismatch"]
+        worst = {c: max(mm[k]["max_abs_error_m"] for k in mm if k.startswith(c))
+                 for c in ("linear", "backstepping")}
+        anydiv = any(v["diverged"] for v in mm.values())
+        out.append(
+            "Model mismatch (table above): "
+            + ("no run diverged" if not anydiv else "SOME RUNS DIVERGED")
+            + f"; the worst maximum error is {_um(worst['linear'])} for the linear law and "
+            f"{_um(worst['backstepping'])} for backstepping. Backstepping is sensitive to "
+            "the valve gain R of its model (it divides by g3 and its feedforward scales with "
+            "1/R); its advantage over the linear law holds only while R is known well.")
     out.append(
         "What the simulation leaves out: the perforated block's capacitance, inertia and "
         "pressure drop (the paper's resistive-effect argument for backstepping), valve "
-        "nonlinearities beyond the turbulent orifice (lap, hysteresis), and the real "
-        "friction. Parameters the paper does not give (bulk modulus, dead volume, supply "
+        "nonlinearities beyond the turbulent orifice (lap, hysteresis, null offset), and the "
+        "real friction. Parameters the paper does not give (bulk modulus, dead volume, supply "
         "pressure, friction) are typical values listed below with their sources; the bulk "
-        "modulus and the dead volume are tied together by the paper's 285 Hz figure.")
+        "modulus and the dead volume are tied together by the paper's 285 Hz figure. The "
+        "hydraulic mode is lightly damped"
+        + (f" (damping ratio {zeta_h:.3f} at rest, linearised)" if zeta_h else "")
+        + ": viscous friction only, no valve leakage, so the true acceleration in closed "
+        "loop rings at the hydraulic frequency; the acceleration errors in the tables "
+        "include that ringing.")
     if quick:
         out.append("These are quick (shortened) runs; use `ehservo paper` without --quick "
                    "for the full-length numbers.")

@@ -23,7 +23,8 @@ from dataclasses import dataclass
 from ..simulation import simulate
 from ..trajectories import HoldMoveHold, Sine
 
-__all__ = ["EXPERIMENTS", "PAPER_RESULTS", "Experiment", "paper_trajectories", "run_experiment"]
+__all__ = ["EXPERIMENTS", "PAPER_RESULTS", "Experiment", "paper_trajectories", "run_experiment",
+           "trajectory_config"]
 
 #: numbers the paper reports (section 5), SI units
 PAPER_RESULTS = {
@@ -69,6 +70,21 @@ def paper_trajectories(quick: bool = False) -> dict:
     quintic = HoldMoveHold(QUINTIC_DISTANCE, QUINTIC_DURATION, hold_before=QUINTIC_HOLD_BEFORE,
                            hold_after=(1.0 if quick else QUINTIC_HOLD_AFTER))
     return {"sine": sine, "quintic": quintic}
+
+
+def trajectory_config(quick: bool = False) -> dict:
+    """The trajectories as plain data, for metrics.json and report.md (SI units)."""
+    tr = paper_trajectories(quick)
+    return {
+        "sine": {"amplitude_m": SINE_AMPLITUDE, "frequency_Hz": SINE_FREQUENCY,
+                 "form": "y_d = -A cos(2 pi f t) (starts at rest at -A)",
+                 "duration_s": tr["sine"].t_end,
+                 "note": "paper prints 330 mm, which cannot fit the 330 mm stroke"},
+        "quintic": {"distance_m": QUINTIC_DISTANCE, "move_time_s": QUINTIC_DURATION,
+                    "hold_before_s": QUINTIC_HOLD_BEFORE,
+                    "hold_after_s": tr["quintic"].hold_after,
+                    "peak_velocity_m_s": 1.875 * QUINTIC_DISTANCE / QUINTIC_DURATION},
+    }
 
 
 def run_experiment(exp: Experiment, *, seed: int = 0, quick: bool = False, **overrides):

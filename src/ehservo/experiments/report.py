@@ -46,8 +46,10 @@ def _clean(v):
     return v
 
 
-def write_metrics_json(path: Path, metrics: dict, config: dict) -> dict:
-    """Write ``{"experiments": {ID: metrics}, "paper": {...}, "config": {...}}``."""
+def write_metrics_json(path: Path, metrics: dict, config: dict, studies: dict | None = None
+                       ) -> dict:
+    """Write ``{"experiments": {ID: metrics}, "paper": {...}, "config": {...}}`` (plus
+    ``"studies"``: seed spread, gain sets, model mismatch, when given)."""
     paper: dict = {}
     for exp_id, metric, value, _ in COMPARISONS:
         paper.setdefault(exp_id, {})[metric] = value
@@ -56,6 +58,8 @@ def write_metrics_json(path: Path, metrics: dict, config: dict) -> dict:
         "paper": paper,
         "config": config,
     }
+    if studies is not None:
+        doc["studies"] = studies
     Path(path).write_text(json.dumps(doc, indent=2, sort_keys=False, default=str) + "\n")
     return doc
 
@@ -72,8 +76,34 @@ def _ratio(a, b):
     return f"{a / b:.2f}"
 
 
+def _studies_lines(st: dict) -> list:
+    lines = ["## How solid are these numbers", "",
+             "Spread over 5 noise seeds (min - max):", "",
+             "| controller | sine mean abs error | quintic static error | quintic max error |",
+             "|---|---|---|---|"]
+    for ctrl, d in st["seeds"].items():
+        cells = [f"{_fmt_len(min(v))} - {_fmt_len(max(v))}" for v in d.values()]
+        lines.append(f"| {ctrl} | " + " | ".join(cells) + " |")
+    lines += ["", "Backstepping gains, fed by the ARD or by the plant's true v and a "
+              "(`exact`, an oracle no bench has), on the sine:", "",
+              "| gains, estimates | mean abs error | max abs error | u_total_variation_per_s "
+              "| diverged | quintic static error |", "|---|---|---|---|---|---|"]
+    for k, m in st["gains"].items():
+        lines.append(f"| {k} | {_fmt_len(m['mean_abs_error_m'])} | "
+                     f"{_fmt_len(m['max_abs_error_m'])} | {m['u_total_variation_per_s']:.1f} | "
+                     f"{m['diverged']} | {_fmt_len(m['quintic static_error_m'])} |")
+    lines += ["", "The controller's model 20 % off the bench (sine, ARD):", "",
+              "| controller, model error | mean abs error | max abs error | "
+              "u_total_variation_per_s | diverged |", "|---|---|---|---|---|"]
+    for k, m in st["mismatch"].items():
+        lines.append(f"| {k} | {_fmt_len(m['mean_abs_error_m'])} | "
+                     f"{_fmt_len(m['max_abs_error_m'])} | {m['u_total_variation_per_s']:.1f} | "
+                     f"{m['diverged']} |")
+    return lines + [""]
+
+
 def write_report(path: Path, metrics: dict, plant: BenchParams, config: dict,
-                 discussion: str, figures: list) -> None:
+                 discussion: str, figures: list, studies: dict | None = None) -> None:
     """Write report.md: comparison table, controller ratios, chattering, parameters."""
     lines = ["# ehservo: the paper's section 5 in simulation", ""]
     lines += [f"Command: `{config.get('command', 'ehservo paper')}`; seed {config.get('seed')}; "
@@ -102,15 +132,20 @@ def write_report(path: Path, metrics: dict, plant: BenchParams, config: dict,
             f"| `{exp_id}` | {m['u_total_variation_per_s']:.1f} | {m['u_rms']:.3f} | "
             f"{m['vel_rms_error']:.2e} | {m['acc_rms_error']:.2e} | "
             f"{_fmt_len(m['mean_abs_error_m'])} | {m['diverged']} |")
+    if studies is not None:
+        lines += [""] + _studies_lines(studies)
     lines += ["", "## Discussion", "", discussion.strip(), ""]
     lines += ["## Parameters of the simulated bench", "",
               "| parameter | value (SI) | unit and source |", "|---|---|---|"]
     src = param_sources()
     for name, val in asdict(plant).items():
         lines.append(f"| `{name}` | {val:.6g} | {src.get(name, '')} |")
-    lines += ["", "Controllers, differentiators and trajectories:", ""]
+    lines += ["", "Trajectories (our choices where the paper is silent or misprinted):", ""]
+    for name, d in config.get("trajectories", {}).items():
+        lines.append(f"- {name}: " + ", ".join(f"`{k}` = {v}" for k, v in d.items()))
+    lines += ["", "Controllers and differentiators of each run:", ""]
     for k, v in config.items():
-        if k not in ("command",):
+        if k not in ("command", "trajectories"):
             lines.append(f"- `{k}`: {v}")
     lines += ["", "## Figures", ""] + [f"- `figures/{Path(f).name}`" for f in figures] + [""]
     Path(path).write_text("\n".join(lines))

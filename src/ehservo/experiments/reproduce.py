@@ -5,12 +5,21 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import numpy as np
+
 from ..control import LinearStateFeedback, design_params
-from ..plant import BenchParams
+from ..plant import BenchParams, linearize
 from .discussion import discussion, linear_sine_error_prediction
 from .figures import write_figures
-from .paper import EXPERIMENTS, SINE_AMPLITUDE, SINE_FREQUENCY, run_experiment
+from .paper import (
+    EXPERIMENTS,
+    SINE_AMPLITUDE,
+    SINE_FREQUENCY,
+    run_experiment,
+    trajectory_config,
+)
 from .report import write_metrics_json, write_report
+from .studies import run_studies
 
 __all__ = ["reproduce"]
 
@@ -32,7 +41,7 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
     """
     out = Path(out_dir)
     fig_dir = out / "figures"
-    fig_dir.mkdir(parents=True, exist_ok=True)
+    fig_dir.mkdir(parents=True, exist_ok=True)  # OSError for an unusable folder
     plant = BenchParams()
     results, metrics = {}, {}
     t0 = time.perf_counter()
@@ -43,21 +52,28 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
         r = run_experiment(exp, seed=seed, quick=quick, plant_params=plant)
         results[exp.id] = r
         metrics[exp.id] = r.metrics
+    studies = run_studies(plant, seed=seed, quick=quick)
     seconds = time.perf_counter() - t0
     if progress:
         progress(total, total, "figures")
     figures = write_figures(results, fig_dir)
-    config = {"command": command, "seed": seed, "quick": quick,
-              "simulation_seconds": round(seconds, 2)}
-    for exp_id, r in results.items():
-        config[exp_id] = r.config
-    write_metrics_json(out / "metrics.json", metrics, config)
     # the linear law's lag on the sine, predicted from its closed-loop transfer function
     law = LinearStateFeedback.design(design_params(plant))
     pred = linear_sine_error_prediction(law, SINE_AMPLITUDE, SINE_FREQUENCY)
-    config["linear_law_predicted_mean_abs_error_m"] = pred
+    config = {"command": command, "seed": seed, "quick": quick,
+              "simulation_seconds": round(seconds, 2), "trajectories": trajectory_config(quick),
+              "linear_law_predicted_mean_abs_error_m": pred}
+    for exp_id, r in results.items():
+        config[exp_id] = r.config
+    write_metrics_json(out / "metrics.json", metrics, config, studies)
+    w_c = float(np.min(np.abs(np.roots([1.0, law.a1 + law.b0 * law.K_a,
+                                        law.a2 + law.b0 * law.K_v, law.b0 * law.K_y]))))
+    ev = np.linalg.eigvals(linearize(plant, y0=0.0, form="pressure").A)
+    osc = ev[np.abs(ev.imag) > 1.0]
+    zeta_h = float(-osc[0].real / abs(osc[0])) if osc.size else None
     write_report(out / "report.md", metrics, plant, config,
-                 discussion(metrics, quick, pred), figures)
+                 discussion(metrics, quick, pred, studies, w_c=w_c, zeta_h=zeta_h), figures,
+                 studies)
     return {"results": results, "metrics": metrics, "seconds": seconds,
             "paths": {"figures": figures, "metrics": out / "metrics.json",
                       "report": out / "report.md"}}

@@ -43,6 +43,10 @@ class SensorParams:
         for name in ("y_noise", "p_acc", "pP_acc", "pT_acc"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"SensorParams.{name} must be >= 0, got {getattr(self, name)!r}")
+        if isinstance(self.adc_bits, bool) or int(self.adc_bits) != self.adc_bits \
+                or self.adc_bits < 1:
+            raise ValueError(f"SensorParams.adc_bits must be an integer >= 1, "
+                             f"got {self.adc_bits!r}")
         if self.noise not in ("uniform", "gaussian"):
             raise ValueError(f"SensorParams.noise must be 'uniform' or 'gaussian', "
                              f"got {self.noise!r}")

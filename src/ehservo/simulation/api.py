@@ -102,6 +102,9 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", durati
         duration = float(trajectory.t_end)
     if not (math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+    if duration <= metrics_from:
+        raise ValueError(f"duration ({duration} s) must exceed metrics_from ({metrics_from} s), "
+                         "the start of the metrics window")
     n = int(round(duration / dt)) + 1
     t = np.arange(n) * dt
     ref = np.ascontiguousarray(np.column_stack(trajectory.evaluate(t)), dtype=np.float64)

@@ -48,6 +48,9 @@ def make(controller, plant: BenchParams, model_params, options) -> LoopControlle
         raise TypeError("model_params must be a BenchParams")
     opts = dict(options or {})
     if isinstance(controller, Backstepping):
+        if model_params is not None:
+            raise ValueError("give the model either as Backstepping(model=...) or as "
+                             "model_params, not both")
         law, kind = controller, "backstepping"
         model = controller.model
     elif isinstance(controller, LinearStateFeedback):

@@ -1,0 +1,65 @@
+"""Side studies printed in report.md: seed spread, controller gains, model mismatch.
+
+They qualify the six headline runs: how much of a number is noise (seeds), how much the
+backstepping result owes to the estimator (exact states vs ARD, two gain sets), and how
+robust each law is to its model being 20 % off the bench.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from ..control import Backstepping, design_params
+from ..simulation import simulate
+from .paper import paper_trajectories
+
+__all__ = ["run_studies", "MISMATCH_CASES", "GAIN_SETS"]
+
+#: controller-model errors (plant unchanged)
+MISMATCH_CASES = {
+    "beta +20 %": lambda p: {"beta": 1.2 * p.beta},
+    "beta -20 %": lambda p: {"beta": 0.8 * p.beta},
+    "friction +20 %": lambda p: {"F_C": 1.2 * p.F_C, "F_S": 1.2 * p.F_S, "b": 1.2 * p.b},
+    "R +20 %": lambda p: {"R": 1.2 * p.R},
+    "R -20 %": lambda p: {"R": 0.8 * p.R},
+}
+#: backstepping gains compared (the default and a high-gain set)
+GAIN_SETS = {"default (50, 700, 700)": (50.0, 700.0, 700.0),
+             "high (30, 1000, 1000)": (30.0, 1000.0, 1000.0)}
+
+
+def _row(m):
+    return {k: m[k] for k in ("mean_abs_error_m", "max_abs_error_m", "static_error_m",
+                              "u_total_variation_per_s", "diverged")}
+
+
+def run_studies(plant, seed: int = 0, quick: bool = False, n_seeds: int = 5) -> dict:
+    """Run the side studies on ``plant`` (BenchParams); returns nested dicts of metrics."""
+    tr = paper_trajectories(quick)
+    design = design_params(plant)
+    out: dict = {"seeds": {}, "gains": {}, "mismatch": {}}
+    seeds = range(seed, seed + n_seeds)
+    for ctrl in ("linear", "backstepping"):
+        sm = [simulate(tr["sine"], ctrl, "ard", seed=s, plant_params=plant).metrics
+              for s in seeds]
+        qm = [simulate(tr["quintic"], ctrl, "ard", seed=s, plant_params=plant).metrics
+              for s in seeds]
+        out["seeds"][ctrl] = {
+            "sine mean_abs_error_m": [m["mean_abs_error_m"] for m in sm],
+            "quintic static_error_m": [m["static_error_m"] for m in qm],
+            "quintic max_abs_error_m": [m["max_abs_error_m"] for m in qm],
+        }
+    for name, c in GAIN_SETS.items():
+        for diff in ("ard", "exact"):
+            law = Backstepping(*c, model=design)
+            row = _row(simulate(tr["sine"], law, diff, seed=seed, plant_params=plant).metrics)
+            row["quintic static_error_m"] = simulate(
+                tr["quintic"], law, diff, seed=seed, plant_params=plant).metrics["static_error_m"]
+            out["gains"][f"{name}, {diff}"] = row
+    for case, ov in MISMATCH_CASES.items():
+        model = replace(design, **ov(plant))
+        for ctrl in ("linear", "backstepping"):
+            out["mismatch"][f"{ctrl}, {case}"] = _row(simulate(
+                tr["sine"], ctrl, "ard", seed=seed, plant_params=plant,
+                model_params=model).metrics)
+    return out
