@@ -19,8 +19,9 @@ import numpy as np
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--ivp-seconds", type=float, default=1.0,
-                    help="simulated seconds of the solve_ivp reference (default 1)")
+    ap.add_argument("--ivp-seconds", type=float, default=2.0,
+                    help="simulated seconds of the solve_ivp reference, from t = 0 (default 2:"
+                         " the 1 s rest and the first second of the move)")
     args = ap.parse_args(argv)
     from scipy.integrate import solve_ivp
 
@@ -51,7 +52,8 @@ def main(argv=None):
     d = ARD(1e-3)
     sens = Sensors(plant, 0, SensorParams())
     n = int(round(args.ivp_seconds / 1e-3))
-    noise = sens.noise_block(n)
+    noise = sens.noise_block(res.t.size)  # the same draws as simulate(seed=0)
+    p_arr = plant.to_array()
     adc = sens.adc_array()
     bits = sens.sp.adc_bits
 
@@ -60,6 +62,7 @@ def main(argv=None):
         return lo + min(np.floor((min(max(x, lo), hi) - lo) / lsb + 0.5), 2**bits - 1) * lsb
 
     x = rest_state(plant, 0.0)
+    ys = []
     t0 = time.perf_counter()
     for k in range(n):
         t = k * 1e-3
@@ -69,12 +72,16 @@ def main(argv=None):
         pPm, pTm = q(plant.pP + noise[k, 3], *adc[3]), q(plant.pT + noise[k, 4], *adc[4])
         z = d.step(ym)
         u = law(ref, ym, p1m, p2m, pPm, pTm, z[1], z[2])
-        sol = solve_ivp(rhs, (t, t + 1e-3), x, args=(u, plant), method="RK45", rtol=1e-6,
-                        atol=1e-9)
+        ys.append(x[0])
+        sol = solve_ivp(rhs, (t, t + 1e-3), x, args=(u, p_arr), method="RK45", rtol=1e-8,
+                        atol=1e-10)
         x = sol.y[:, -1]
     ivp = (time.perf_counter() - t0) * 10.0 / args.ivp_seconds
-    print(f"same loop with solve_ivp (RK45) restarted each tick: {ivp:.1f} s per 10 s "
-          f"(measured on {args.ivp_seconds:g} s, scaled) -> numba is {ivp / best:.0f}x faster")
+    dy = np.max(np.abs(np.array(ys) - res.y[:n]))
+    print(f"same loop in Python (sensors, ARD step(), control law, solve_ivp RK45 restarted "
+          f"each tick, rtol 1e-8): {ivp:.1f} s per 10 s (measured on the first "
+          f"{args.ivp_seconds:g} s, scaled) -> the compiled loop is {ivp / best:.0f}x faster; "
+          f"max |y_python - y_numba| over that window {dy * 1e9:.2f} nm")
     print("targets: <= 50 ms per 10 s run (>= 200x real time)")
 
 
