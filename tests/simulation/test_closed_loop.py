@@ -10,6 +10,7 @@ from ehservo import simulate
 from ehservo.control import LinearStateFeedback, design_params, linear_u
 from ehservo.differentiators import ARD, CentralDifference
 from ehservo.experiments import paper_trajectories
+from ehservo.experiments.studies import MISMATCH_CASES
 from ehservo.plant import BenchParams, SensorParams
 from ehservo.simulation import METRIC_NAMES
 from ehservo.trajectories import Sine
@@ -110,15 +111,7 @@ def test_backstepping_tracks_the_sine_better_than_linear():
     assert bs["mean_abs_error_m"] < lin["mean_abs_error_m"]
 
 
-MISMATCH = {
-    "beta+20%": lambda p: {"beta": 1.2 * p.beta},
-    "beta-20%": lambda p: {"beta": 0.8 * p.beta},
-    "friction+20%": lambda p: {"F_C": 1.2 * p.F_C, "F_S": 1.2 * p.F_S, "b": 1.2 * p.b},
-    "R+20%": lambda p: {"R": 1.2 * p.R},
-    "R-20%": lambda p: {"R": 0.8 * p.R},
-    "all+20%": lambda p: {"beta": 1.2 * p.beta, "R": 1.2 * p.R, "F_C": 1.2 * p.F_C,
-                          "F_S": 1.2 * p.F_S, "b": 1.2 * p.b},
-}
+MISMATCH = MISMATCH_CASES  # the cases ehservo paper reports
 
 
 @pytest.fixture(scope="module")

@@ -22,6 +22,8 @@ MISMATCH_CASES = {
     "friction +20 %": lambda p: {"F_C": 1.2 * p.F_C, "F_S": 1.2 * p.F_S, "b": 1.2 * p.b},
     "R +20 %": lambda p: {"R": 1.2 * p.R},
     "R -20 %": lambda p: {"R": 0.8 * p.R},
+    "all +20 %": lambda p: {"beta": 1.2 * p.beta, "R": 1.2 * p.R, "F_C": 1.2 * p.F_C,
+                            "F_S": 1.2 * p.F_S, "b": 1.2 * p.b},
 }
 #: backstepping gains compared (the default and a high-gain set)
 GAIN_SETS = {"default (50, 700, 700)": (50.0, 700.0, 700.0),
