@@ -276,6 +276,12 @@ def _adaptive_core(z0, z1, z2, L, m, run, sprev, sig2, wf, started, xfirst, xk, 
     return z0, z1, z2, L, m, run, sprev, sig2, wf, started
 
 
+@njit(inline="always", **_NB)
+def _lambdas(L):
+    """lambda_0, lambda_1, lambda_2 of eq. (2) from the adapted L: Levant's ratios."""
+    return 2.0 * np.cbrt(L), 1.5 * math.sqrt(L), 1.1 * L
+
+
 @njit(**_NB)
 def _adaptive_run(x, st, p, out, gains):
     """Adaptive ARD over x (N,), state st (12,) in place, out (N, 3); gains (N, 3) or empty."""
@@ -303,9 +309,7 @@ def _adaptive_run(x, st, p, out, gains):
         out[k, 1] = z1
         out[k, 2] = z2
         if gains.shape[0] > 0:
-            gains[k, 0] = 2.0 * np.cbrt(L)
-            gains[k, 1] = 1.5 * math.sqrt(L)
-            gains[k, 2] = 1.1 * L
+            gains[k, 0], gains[k, 1], gains[k, 2] = _lambdas(L)
     st[_Z0], st[_Z1], st[_Z2], st[_L] = z0, z1, z2, L
     st[_M], st[_RUN], st[_SPREV], st[_SIG2] = m, run, sprev, sig2
     st[_WF], st[_STARTED] = wf, started
@@ -433,8 +437,7 @@ class ARD(Differentiator):
         st = self._state if state is None else np.asarray(state)
         if self.params.adaptation == "paper":
             return st[[_LAM0, _LAM1, _LAM2]].copy()
-        L = st[_L]
-        return np.array([2.0 * np.cbrt(L), 1.5 * math.sqrt(L), 1.1 * L])
+        return np.array(_lambdas.py_func(st[_L]))
 
     def run_with_gains(self, x, state: np.ndarray | None = None):
         """Like :meth:`run` for 1-D ``x``, returning ``(z, gains, final_state)``.

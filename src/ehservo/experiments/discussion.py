@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+from .report import _fmt_len
+
 __all__ = ["discussion", "linear_sine_error_prediction"]
 
 
@@ -31,10 +33,6 @@ def _order(lin, bs, what):
     return f"backstepping is NOT better on {what}: the paper's ordering is reversed here"
 
 
-def _um(x):
-    return f"{x * 1e6:.0f} um" if abs(x) < 1e-4 else f"{x * 1e3:.3f} mm"
-
-
 def discussion(m: dict, quick: bool = False, pred: float | None = None,
                studies: dict | None = None, w_c: float | None = None,
                zeta_h: float | None = None) -> str:
@@ -50,11 +48,11 @@ def discussion(m: dict, quick: bool = False, pred: float | None = None,
                                                               "mean_abs_error_m")
     if la and ba:
         out.append(
-            f"Sine: mean abs error {_um(la)} (linear) and {_um(ba)} (backstepping), ratio "
-            f"{la / ba:.1f} (paper 0.85 / 0.39 = 2.2); {_order(la, ba, 'the sine')}. The "
+            f"Sine: mean abs error {_fmt_len(la)} (linear) and {_fmt_len(ba)} (backstepping), "
+            f"ratio {la / ba:.1f} (paper 0.85 / 0.39 = 2.2); {_order(la, ba, 'the sine')}. The "
             "linear law (22) feeds back v and a without their references, so it lags the "
             "sine by its closed-loop error transfer 1 - b0 K_y / (s^3 + q2 s^2 + q1 s + q0)"
-            + (f", which predicts {_um(pred)} (linear model, no noise)" if pred else "")
+            + (f", which predicts {_fmt_len(pred)} (linear model, no noise)" if pred else "")
             + ": its error is set by its slowest pole (a design choice"
             + (f", {w_c:.0f} rad/s here" if w_c else "")
             + "; the error scales as its inverse). Backstepping uses the reference derivatives "
@@ -69,7 +67,7 @@ def discussion(m: dict, quick: bool = False, pred: float | None = None,
             out.append(
                 f"Chattering, {ctrl} law: total variation of u {tva:.1f} 1/s with the ARD and "
                 f"{tvc:.1f} 1/s with the classic scheme (x{tvc / max(tva, 1e-12):.1f}); mean "
-                f"abs error {_um(ea)} and {_um(ec)}"
+                f"abs error {_fmt_len(ea)} and {_fmt_len(ec)}"
                 + ("; with the classic scheme the loop diverged." if dv else ".")
                 + " The classic scheme's acceleration noise (of order eps / Te^2 for LVDT noise "
                 "eps at the period Te) enters the law through its acceleration gain."
@@ -84,13 +82,13 @@ def discussion(m: dict, quick: bool = False, pred: float | None = None,
         ex_st = ex.get("quintic static_error_m") if ex else None
     if ql is not None and qb is not None:
         out.append(
-            f"Polynomial, static error: {_um(ql)} (linear) and {_um(qb)} (backstepping), "
+            f"Polynomial, static error: {_fmt_len(ql)} (linear) and {_fmt_len(qb)} (backstepping), "
             f"paper 80 and 40 um; {_order(ql, qb, 'the static error')}. The simulated bench "
             "has no valve offset or null drift and a smooth friction model, so the linear law "
             "(a stiff position loop at rest) holds the position to below the sensor's "
             "resolution; the backstepping loop, fed by the ARD, keeps a slow oscillation at "
             "rest (see the figure of its error)"
-            + (f", while fed the true states it holds {_um(ex_st)} (table above): the "
+            + (f", while fed the true states it holds {_fmt_len(ex_st)} (table above): the "
                "difference is the estimates -- most likely the 285 Hz content of the "
                "acceleration, which the law uses to damp the hydraulic mode and the ARD "
                "does not track" if ex_st is not None else "") + ".")
@@ -98,7 +96,7 @@ def discussion(m: dict, quick: bool = False, pred: float | None = None,
     mq_b = _g(m, "quintic-backstepping-ard", "max_abs_error_m")
     if mq_l and mq_b:
         out.append(
-            f"Polynomial, maximum dynamic error: {_um(mq_l)} (linear) and {_um(mq_b)} "
+            f"Polynomial, maximum dynamic error: {_fmt_len(mq_l)} (linear) and {_fmt_len(mq_b)} "
             f"(backstepping), paper 0.94 and 0.38 mm; {_order(mq_l, mq_b, 'the dynamic error')}.")
     if studies:
         g = studies["gains"]
@@ -108,11 +106,11 @@ def discussion(m: dict, quick: bool = False, pred: float | None = None,
         if hi_ard and hi_ex and df_ex:
             out.append(
                 "Gains and estimator interact: the high-gain set gives "
-                f"{_um(hi_ard['mean_abs_error_m'])} behind the ARD but, fed the true states, "
+                f"{_fmt_len(hi_ard['mean_abs_error_m'])} behind the ARD but, fed the true states, "
                 f"its input varies {hi_ex['u_total_variation_per_s']:.0f} 1/s (a limit "
                 "cycle at the sampling rate: it only works behind the ARD's low-pass), which is "
                 "why the default is the lower set (with the true states: "
-                f"{_um(df_ex['mean_abs_error_m'])}, "
+                f"{_fmt_len(df_ex['mean_abs_error_m'])}, "
                 f"{df_ex['u_total_variation_per_s']:.1f} 1/s).")
         mm = studies["mismatch"]
         worst = {c: max(mm[k]["max_abs_error_m"] for k in mm if k.startswith(c))
@@ -121,8 +119,8 @@ def discussion(m: dict, quick: bool = False, pred: float | None = None,
         out.append(
             "Model mismatch (table above): "
             + ("no run diverged" if not anydiv else "SOME RUNS DIVERGED")
-            + f"; the worst maximum error is {_um(worst['linear'])} for the linear law and "
-            f"{_um(worst['backstepping'])} for backstepping. Backstepping is sensitive to "
+            + f"; the worst maximum error is {_fmt_len(worst['linear'])} for the linear law and "
+            f"{_fmt_len(worst['backstepping'])} for backstepping. Backstepping is sensitive to "
             "the valve gain R of its model (it divides by g3 and its feedforward scales with "
             "1/R); its advantage over the linear law holds only while R is known well.")
     out.append(
