@@ -1,8 +1,11 @@
 """Digests of today's (pre-imperfection) plant and closed loop, for the bit-identity test.
 
 Run ``python tests/plant/ideal_reference.py --write`` only to regenerate
-``data/ideal_reference.json`` from a checkout whose numerics are the reference (it was written
-from commit 7175266, before the bench imperfections were added); the test
+``data/ideal_reference.json`` from a checkout whose numerics are the reference. It was written
+from commit 7175266, before the bench imperfections were added, and rewritten once when the
+friction's tanh went to one ``exp`` and the plant's divisions by M, v_s, v_tanh to reciprocals
+(issue 12, a rounding-level change: against 7175266's arrays of these runs, at most 2.4e-17 m
+in y, 8.5e-16 m/s in v and 7.5e-9 Pa in the pressures); the test
 ``test_bench_imperfections.py::test_ideal_preset_bit_identical`` recomputes the same runs.
 """
 

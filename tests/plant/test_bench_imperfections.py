@@ -42,7 +42,9 @@ def test_ideal_preset_is_todays_default():
 
 def test_ideal_preset_bit_identical():
     """Open loop and four closed loops on the ideal preset reproduce, bit for bit, the
-    digests written from the plant before the imperfections existed (commit 7175266)."""
+    digests written from the plant before the imperfections existed (commit 7175266; the
+    digests were rewritten once for a rounding-level change of the friction's arithmetic,
+    see ideal_reference.py)."""
     import sys
     from pathlib import Path
 

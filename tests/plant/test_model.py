@@ -117,3 +117,23 @@ def test_spool_small_fast_large_slow():
     t90 = lambda r: t[np.argmax(r >= 0.9)]  # noqa: E731
     assert t90(resp(0.05)) < 0.5e-3
     assert t90(resp(1.0)) > 1.5 * t90(resp(0.05))
+
+
+def test_friction_is_the_tanh_formula_to_rounding():
+    """friction_dry computes tanh from one exp and multiplies by reciprocals (speed, issue
+    12): it must stay the formula of eq. (8) corrected to within rounding (here 1e-13 N of
+    F_S = 60 N), odd in v, exactly 0 at v = 0, and saturate to the Coulomb level."""
+    from ehservo.plant import friction_dry
+
+    p = BenchParams()
+    arr = p.to_array()
+    v = np.concatenate([np.geomspace(1e-12, 10.0, 2001), [0.0]])
+    v = np.concatenate([v, -v])
+    ref = (p.F_C + (p.F_S - p.F_C) * np.exp(-np.abs(v) / p.v_s)) * np.tanh(v / p.v_tanh)
+    got = np.array([friction_dry(x, arr) for x in v])
+    assert np.max(np.abs(got - ref)) < 1e-13
+    half = v.size // 2
+    np.testing.assert_array_equal(got[:half], -got[half:])
+    assert friction_dry(0.0, arr) == 0.0
+    assert friction_dry(1e3, arr) == p.F_C  # tanh saturates to exactly 1
+    assert math.isnan(friction_dry(math.nan, arr))  # a diverged state stays visible

@@ -110,7 +110,7 @@ def rhs_scalar(y, v, p1, p2, xs, vs, u, p):
     if (p2 <= pmin and dp2 < 0.0) or (p2 >= pP and dp2 > 0.0):
         dp2 = 0.0
     force = S * (p1 - p2) - friction_total(v, p) + M * p[I_GY] + stop_force(y, v, p)
-    return v, force / M, dp1, dp2, vs, spool_accel(xs, vs, u, p)
+    return v, force * (1.0 / M), dp1, dp2, vs, spool_accel(xs, vs, u, p)
 
 
 @njit(cache=True, error_model="numpy")
