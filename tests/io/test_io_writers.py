@@ -43,3 +43,36 @@ def test_failure_leaves_no_file(tmp_path):
     with pytest.raises(SignalFileError, match="different lengths"):
         write_columns(tmp_path / "o.csv", {"a": [1, 2], "b": [1]})
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("kind", ["file", "dir"])
+def test_ctrl_c_right_after_the_temporary_is_created_leaves_nothing(tmp_path, monkeypatch,
+                                                                    kind):
+    """A SIGINT landing inside tempfile.mkstemp/mkdtemp, after the temporary exists but
+    before its clean-up is armed, used to leave it behind (seen 1 time in 20 when a sweep
+    is interrupted). Here the signal is sent at exactly that point: the Ctrl-C still
+    arrives (KeyboardInterrupt) and no temporary is left."""
+    import os
+    import signal
+    import tempfile
+
+    from ehservo.io.atomic import atomic_file, atomic_output_dir
+
+    name = "mkstemp" if kind == "file" else "mkdtemp"
+    real = getattr(tempfile, name)
+
+    def then_ctrl_c(*args, **kwargs):
+        made = real(*args, **kwargs)
+        os.kill(os.getpid(), signal.SIGINT)
+        return made
+
+    monkeypatch.setattr(tempfile, name, then_ctrl_c)
+    target = tmp_path / ("out.csv" if kind == "file" else "outdir")
+    cm = (atomic_file(target) if kind == "file"
+          else atomic_output_dir(target, members=("a.txt",)))
+    body_ran = []
+    with pytest.raises(KeyboardInterrupt):
+        with cm:
+            body_ran.append(1)
+    assert os.listdir(tmp_path) == [] and body_ran == []
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -195,18 +195,21 @@ def atomic_file(path, *, force: bool = False, what: str = "output") -> Iterator[
         mode = stat.S_IMODE(os.stat(target).st_mode)
     except FileNotFoundError:
         mode = 0o666 & ~current_umask()
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=f".tmp{target.suffix}",
-                               dir=target.parent)
-    os.close(fd)
-    tmp = Path(tmp)
+    tmp = None
     try:
+        with _sigint_held():  # no Ctrl-C between creating the file and owning its clean-up
+            fd, name = tempfile.mkstemp(prefix=f".{target.name}.",
+                                        suffix=f".tmp{target.suffix}", dir=target.parent)
+            os.close(fd)
+            tmp = Path(name)
         yield tmp
         os.chmod(tmp, mode)
         _fsync_path(tmp)
         os.replace(tmp, target)
         _fsync_path(target.parent, directory=True)
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
         raise
 
 
@@ -267,6 +270,29 @@ def check_output_dir(path, *, what: str = "path") -> Path:
             raise OutputPathError(f"{what} {p}: cannot write there ({anc} exists and is not "
                                   "a folder)")
     return real
+
+
+@contextlib.contextmanager
+def _sigint_held():
+    """Hold Ctrl-C (SIGINT) over a few statements that must not be split: creating a
+    temporary file or folder and entering the ``try`` that removes it. A SIGINT arriving
+    meanwhile is delivered when the block ends (``KeyboardInterrupt`` from Python's default
+    handler, or whatever handler was installed), so it is never lost and never leaves a
+    temporary behind (it did, about 1 time in 20, from inside ``tempfile.mkstemp``)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = []
+    old = signal.signal(signal.SIGINT, lambda signum, frame: held.append(frame))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+        if held:
+            if callable(old):
+                old(signal.SIGINT, held[0])
+            elif old == signal.SIG_DFL:
+                os.kill(os.getpid(), signal.SIGINT)
 
 
 @contextlib.contextmanager
@@ -353,8 +379,11 @@ def atomic_output_dir(path, *, members: Iterable[str], what: str = "path"
     """
     target = check_output_dir(path, what=what)
     target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+    tmp = None
     try:
+        with _sigint_held():  # no Ctrl-C between creating the folder and owning its clean-up
+            tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp",
+                                        dir=target.parent))
         os.chmod(tmp, 0o777 & ~current_umask())
         yield tmp
         _fsync_tree(tmp)
@@ -362,5 +391,6 @@ def atomic_output_dir(path, *, members: Iterable[str], what: str = "path"
             _commit_dir(tmp, target, set(members))
         _fsync_path(target.parent, directory=True)
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
         raise
