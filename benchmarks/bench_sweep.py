@@ -5,7 +5,8 @@ Usage: python benchmarks/bench_sweep.py [--runs 1000] [--workers N]
 
 The spec: backstepping + ARD on the paper's quintic (1 s hold, 50 mm in 1 s, 2 s hold),
 beta +-20 %, R +-5 %, F_C 20-60 N drawn per run. Prints the cluster's start-up and worker
-warm-up (numba cache load) time, the runs/s of both, their ratio (target >= 1.6x on 2 cores),
+warm-up time (run 0 of the spec in each worker, and in this process before the serial loop:
+numba's cache load and imports), the runs/s of both, their ratio (target >= 1.6x on 2 cores),
 the number of tasks and the per-task overhead (round trip of empty tasks, and the sweep's
 wall time beyond serial work / workers, per task). Also prints ``uptime``: on a shared
 machine the ratio is depressed by other load.
@@ -14,6 +15,7 @@ machine the ratio is depressed by other load.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import subprocess
 import time
@@ -27,11 +29,13 @@ def _cpu():
     return time.process_time()
 
 
-def _warm():
-    from ehservo import simulate
-    from ehservo.trajectories import HoldMoveHold
+def _warm(doc):
+    """One run of the spec (run 0) through the sweep's own task code: loads numba's cache
+    and imports what a task needs. Both sides get it before they are timed: each worker
+    (client.run) and this process (for the serial loop)."""
+    from ehservo.sweep.engine import run_batch
 
-    simulate(HoldMoveHold(0.01, 0.5, hold_before=0.6, hold_after=0.5), duration=1.1)
+    run_batch(doc, [0])
     return os.getpid()
 
 
@@ -40,10 +44,8 @@ def main(argv=None):
     ap.add_argument("--runs", type=int, default=1000)
     ap.add_argument("--workers", type=int, default=None, help="default: the CPU count")
     args = ap.parse_args(argv)
-    from distributed import Client, LocalCluster
-
     from ehservo.sweep import load_spec, run_sweep
-    from ehservo.sweep.engine import _batches, run_one
+    from ehservo.sweep.engine import _batches, connect, run_one
 
     spec = load_spec({"sweep": {"runs": args.runs, "seed": 1, "trajectory": "quintic",
                                 "controller": "backstepping", "differentiator": "ard"},
@@ -54,12 +56,11 @@ def main(argv=None):
           .strip())
     n_workers = args.workers or os.cpu_count() or 1
     t0 = time.perf_counter()
-    cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=40)
-    client = Client(cluster)
+    client, cluster = connect(None, n_workers)  # the LocalCluster run_sweep starts
     t_start = time.perf_counter() - t0
     t0 = time.perf_counter()
-    client.run(_warm)
+    doc = json.loads(spec.canonical())
+    client.run(_warm, doc)
     t_warm = time.perf_counter() - t0
     # per-task overhead: empty tasks, one at a time in flight per worker x 4
     k = 200
@@ -77,7 +78,7 @@ def main(argv=None):
     cluster.close()
     assert len(df) == spec.n_runs
     # serial, this process (warmed)
-    _warm()
+    _warm(doc)
     t0 = time.perf_counter()
     c0 = time.process_time()
     for i in range(spec.n_runs):
@@ -86,10 +87,13 @@ def main(argv=None):
     cpu_ser = time.process_time() - c0
     r_dask, r_ser = spec.n_runs / t_dask, spec.n_runs / t_ser
     print(f"LocalCluster of {n_workers} worker processes: start {t_start:.2f} s, warm-up "
-          f"(numba cache load) {t_warm:.2f} s")
+          f"(run 0 in each: numba cache load, imports) {t_warm:.2f} s")
     print(f"{spec.n_runs} runs of the 4 s quintic: Dask {t_dask:.2f} s = {r_dask:.1f} runs/s "
           f"({n_tasks} tasks); serial {t_ser:.2f} s = {r_ser:.1f} runs/s")
     print(f"ratio Dask / serial: {r_dask / r_ser:.2f}x (target >= 1.6x on 2 cores)")
+    cold = t_start + t_warm + t_dask
+    print(f"cold, with the cluster's start and warm-up (paid once per sweep command): "
+          f"{cold:.2f} s -> {t_ser / cold:.2f}x the serial loop")
     extra = (t_dask - t_ser / n_workers) / n_tasks
     print(f"per-task overhead: empty-task round trip {t_task * 1e3:.2f} ms; sweep wall time "
           f"beyond serial work / workers: {extra * 1e3:.1f} ms per task")

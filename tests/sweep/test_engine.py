@@ -8,6 +8,7 @@ from sweep_specs import short_spec
 
 from ehservo import __version__
 from ehservo.sweep import SweepExistsError, load_results, load_spec, run_sweep
+from ehservo.sweep.engine import MAX_BATCH, MIN_BATCH, _batches, connect
 
 
 def test_same_frame_with_1_and_2_workers():
@@ -92,3 +93,50 @@ def test_existing_scheduler_by_address(client):
     by_address = run_sweep(spec, scheduler=client.scheduler.address, batch=1)
     pd.testing.assert_frame_equal(by_address, run_sweep(spec, scheduler=client, batch=4))
     assert client.status == "running"  # the caller's cluster is left running
+
+
+def test_automatic_batches_give_the_same_frame(client):
+    spec = short_spec()
+    pd.testing.assert_frame_equal(run_sweep(spec, scheduler=client),
+                                  run_sweep(spec, scheduler=client, batch=1))
+
+
+@pytest.mark.parametrize("n, workers", [(1, 1), (7, 2), (1000, 2), (1000, 8), (5003, 3)])
+def test_guided_batches_cover_the_runs_large_first(n, workers):
+    idx = list(range(n))
+    parts = _batches(idx, None, workers)
+    assert [i for p in parts for i in p] == idx  # every run once, in order
+    sizes = [len(p) for p in parts]
+    assert all(MIN_BATCH <= k <= MAX_BATCH for k in sizes[:-1]) and 1 <= sizes[-1] <= MAX_BATCH
+    assert sizes == sorted(sizes, reverse=True)[:len(sizes) - 1] + sizes[-1:]  # large first
+    if n >= 1000:  # small tasks at the end: the workers finish together
+        assert sizes[0] == min(MAX_BATCH, -(-n // (4 * workers)))
+        assert max(sizes[-workers:]) <= MIN_BATCH
+    assert _batches(idx, 3, workers) == [idx[i:i + 3] for i in range(0, n, 3)]
+
+
+def _worker_settings():
+    import os
+
+    import dask
+
+    return (os.environ.get("MALLOC_TRIM_THRESHOLD_"),
+            dask.config.get("distributed.worker.profile.enabled"),
+            os.environ.get("OMP_NUM_THREADS"))
+
+
+@pytest.mark.parametrize("parent, worker", [("65536", None), ("1000000", "1000000")])
+def test_local_cluster_workers_without_trim_and_profiler(monkeypatch, parent, worker):
+    # Dask's own trim value (which an earlier nanny leaves in this process's environment)
+    # is left out; another value is the user's and is kept
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", parent)
+    client, cluster = connect(workers=1)
+    try:
+        (got,) = client.run(_worker_settings).values()
+    finally:
+        client.close()
+        cluster.close()
+    assert got == (worker, False, "1")  # Dask's other settings (here its threads) are kept
+    import os
+
+    assert os.environ["MALLOC_TRIM_THRESHOLD_"] == parent  # this process's is put back

@@ -10,6 +10,7 @@ the same DIR is refused unless ``force=True`` (which deletes the old results).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -73,14 +74,29 @@ def run_batch(doc: dict, indices: list) -> list:
 
 
 def _frame(rows, spec: SweepSpec):
+    """The rows of one batch as a DataFrame (metrics float64 [SI], ``error`` str).
+
+    Built column by column with the dtypes set at construction: the client process runs
+    this once per finished batch while the workers compute, so its cost (0.5 ms for 50
+    rows, against 2 ms for frame-then-astype) is taken from the cores the workers use.
+    """
+    import numpy as np
     import pandas as pd
 
-    df = pd.DataFrame(rows)
-    for m in _metric_names():
-        if m != "diverged":
-            df[m] = df[m].astype("float64")
-    df["error"] = df["error"].astype(str)
-    return df.sort_values("run").reset_index(drop=True)
+    floats = set(_metric_names()) - {"diverged"}
+    cols = {}
+    for k in (rows[0] if rows else ()):
+        vals = [r[k] for r in rows]
+        if k in floats:
+            cols[k] = np.array(vals, dtype=np.float64)
+        elif k == "error":
+            cols[k] = [str(v) for v in vals]
+        else:
+            cols[k] = vals
+    df = pd.DataFrame(cols)
+    if not df["run"].is_monotonic_increasing:
+        df = df.sort_values("run").reset_index(drop=True)
+    return df
 
 
 def _write_part(df, spec: SweepSpec, folder: Path) -> Path:
@@ -146,12 +162,32 @@ def _prepare_dir(spec: SweepSpec, out: Path, force: bool):
     return runs_dir
 
 
+#: most runs per task of the automatic batching (~0.25 s of work at 5 ms per run)
+MAX_BATCH = 50
+#: fewest runs per task of the automatic batching, but for the last one (amortises the
+#: ~2 ms of scheduler and client work per task)
+MIN_BATCH = 4
+
+
 def _batches(indices, batch, n_workers):
-    if batch is None:
-        # enough tasks to balance the workers (8 per worker), each long enough (>= ~10 runs
-        # of a few ms) to amortise the scheduler's ~2 ms per task
-        batch = max(1, min(50, math.ceil(len(indices) / (8 * max(n_workers, 1)))))
-    return [indices[i:i + batch] for i in range(0, len(indices), batch)]
+    """Split ``indices`` (run indices, list) into the runs of each Dask task, in order.
+
+    ``batch`` fixes the task size. ``None`` is guided self-scheduling: each task takes
+    1/(4 n_workers) of the runs still unassigned, between :data:`MIN_BATCH` and
+    :data:`MAX_BATCH`. Dask starts tasks in submission order, so the large tasks come first
+    (few, to amortise the per-task overhead) and the small ones last, which keeps the workers
+    finishing together instead of one idling through the other's last large batch.
+    """
+    if batch is not None:
+        return [indices[i:i + batch] for i in range(0, len(indices), batch)]
+    parts = []
+    i = 0
+    share = 4 * max(n_workers, 1)
+    while i < len(indices):
+        size = min(MAX_BATCH, max(MIN_BATCH, math.ceil((len(indices) - i) / share)))
+        parts.append(indices[i:i + size])
+        i += size
+    return parts
 
 
 def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batch=None,
@@ -210,6 +246,42 @@ def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batc
     return df.sort_values("run").reset_index(drop=True)
 
 
+_TRIM = "MALLOC_TRIM_THRESHOLD_"
+
+
+@contextlib.contextmanager
+def _local_cluster_settings():
+    """Dask settings while a sweep starts its own LocalCluster (a cluster given by address
+    or as a Client keeps its own).
+
+    * No statistical profiler in the workers: it samples the task thread's stack every
+      10 ms for the dashboard, and this cluster has no dashboard.
+    * Workers without Dask's ``MALLOC_TRIM_THRESHOLD_=65536`` (its nanny sets it so that
+      long-lived workers hand memory back to the OS; it also fixes glibc's mmap threshold,
+      so each run's arrays are mapped and page-faulted afresh). Measured in alternation,
+      3 clusters each, 1000 runs: 5.07 against 5.25 s of worker CPU, 2.75 against 2.85 s
+      of wall time. A sweep's worker holds a few MB. Dask's nanny writes the variable into
+      this process's environment when it spawns a worker, so a value equal to Dask's own is
+      also left out of the environment the workers are spawned with (and put back after);
+      any other value is the user's and is kept.
+    """
+    import dask
+
+    env = dict(dask.config.get("distributed.nanny.pre-spawn-environ", default={}) or {})
+    dask_value = env.pop(_TRIM, None)
+    inherited = os.environ.get(_TRIM)
+    drop = dask_value is not None and inherited == str(dask_value)
+    if drop:
+        del os.environ[_TRIM]
+    try:
+        with dask.config.set({"distributed.worker.profile.enabled": False,
+                              "distributed.nanny.pre-spawn-environ": env}):
+            yield
+    finally:
+        if drop:
+            os.environ[_TRIM] = inherited
+
+
 def connect(scheduler=None, workers=None):
     """(client, cluster) for a sweep: a new LocalCluster of ``workers`` processes (cluster
     is returned, to close), a ``tcp://host:port`` address (cluster None), or a Client.
@@ -219,8 +291,9 @@ def connect(scheduler=None, workers=None):
 
     if scheduler is None:
         n = workers or os.cpu_count() or 1
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=40)
+        with _local_cluster_settings():
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=40)
         return Client(cluster), cluster
     if isinstance(scheduler, str):
         try:
