@@ -41,3 +41,28 @@ def test_bands_bracket_their_medians_and_judge_the_paper_value(tmp_path):
     assert ("null bias is NOT in the band" in text) == (not has_null_bias())
     write_bands_json(tmp_path / "bands.json", b)
     assert json.loads((tmp_path / "bands.json").read_text())["runs"] == 4
+
+
+def test_report_comparison_table_gains_the_band_columns(tmp_path):
+    """Issue 12: each paper number's row of the headline table carries its band and the
+    verdict (a made-up band here: the table must show exactly what it is given)."""
+    from ehservo.experiments.report import _fmt_len, write_report
+    from ehservo.plant import BenchParams
+
+    bands = {"runs": 7, "bands": [
+        {"id": e, "metric": m, "label": lab, "paper": v, "p5": v * (0.5 + k),
+         "median": v * (1 + k), "p95": v * (1.5 + k), "inside": k == 0, "n_ok": 7, "n_bad": 0}
+        for k, (e, m, v, lab) in enumerate(COMPARISONS)]}
+    base = {"u_total_variation_per_s": 1.0, "u_rms": 0.1, "vel_rms_error": 1e-3,
+            "acc_rms_error": 1.0, "mean_abs_error_m": 1e-4, "max_abs_error_m": 1e-4,
+            "static_error_m": 1e-5, "diverged": False}
+    metrics = {e: dict(base) for e, _, _, _ in COMPARISONS}
+    write_report(tmp_path / "r.md", metrics, BenchParams(), {"seed": 0}, "", [], bands=bands)
+    text = (tmp_path / "r.md").read_text()
+    assert "| quantity | paper | simulation | band p5 - p95 (median) | paper inside? |" in text
+    for r in bands["bands"]:
+        row = next(line for line in text.splitlines() if f"(`{r['id']}`, `{r['metric']}`)" in line)
+        assert row.endswith(f"| {_fmt_len(r['p5'])} - {_fmt_len(r['p95'])} "
+                           f"({_fmt_len(r['median'])}) | {'yes' if r['inside'] else 'no'} |")
+    write_report(tmp_path / "plain.md", metrics, BenchParams(), {"seed": 0}, "", [])
+    assert "band p5" not in (tmp_path / "plain.md").read_text()

@@ -146,20 +146,34 @@ def _run_lines(config: dict) -> list:
 
 def write_report(path: Path, metrics: dict, plant: BenchParams, config: dict,
                  discussion: str, figures: list, studies: dict | None = None,
-                 extra_sections: list | None = None) -> None:
+                 extra_sections: list | None = None, bands: dict | None = None) -> None:
     """Write report.md: comparison table, controller ratios, chattering, parameters;
     ``extra_sections``: markdown lines appended (e.g. the bands of
-    :mod:`ehservo.experiments.band`)."""
+    :mod:`ehservo.experiments.band`); ``bands``: the result of
+    :func:`ehservo.experiments.band.run_bands`, whose 5th-95th percentile and verdict become
+    two more columns of the comparison table (one row per paper number)."""
     lines = ["# ehservo: the paper's section 5 in simulation", ""]
     lines += [f"Command: `{config.get('command', 'ehservo paper')}`; seed {config.get('seed')}; "
               f"{'quick (shortened) runs' if config.get('quick') else 'full-length runs'}.",
               ""]
-    lines += ["## Our numbers beside the paper's", "",
-              "| quantity | paper | simulation |", "|---|---|---|"]
+    by_id = {(r["id"], r["metric"]): r for r in (bands or {}).get("bands", [])}
+    lines += ["## Our numbers beside the paper's", ""]
+    if by_id:
+        lines += [f"Band: 5th-95th percentile (median) over {bands['runs']} Monte Carlo runs "
+                  "of the bench's uncertainty (section 'The paper's numbers against a band' "
+                  "lists it); inside: whether the paper's value falls in the band.", "",
+                  "| quantity | paper | simulation | band p5 - p95 (median) | paper inside? |",
+                  "|---|---|---|---|---|"]
+    else:
+        lines += ["| quantity | paper | simulation |", "|---|---|---|"]
     for exp_id, metric, value, label in COMPARISONS:
         ours = metrics.get(exp_id, {}).get(metric)
-        lines.append(f"| {label} (`{exp_id}`, `{metric}`) | {_fmt_len(value)} | "
-                     f"{_fmt_len(ours)} |")
+        row = f"| {label} (`{exp_id}`, `{metric}`) | {_fmt_len(value)} | {_fmt_len(ours)} |"
+        if by_id:
+            r = by_id.get((exp_id, metric))
+            row += (f" {_fmt_len(r['p5'])} - {_fmt_len(r['p95'])} ({_fmt_len(r['median'])}) "
+                    f"| {'yes' if r['inside'] else 'no'} |" if r else " - | - |")
+        lines.append(row)
     lines += ["", "Ratio linear / backstepping (the paper: about 2):", "",
               "| quantity | paper | simulation |", "|---|---|---|"]
     for (ea, m, va, la), (eb, _, vb, _) in zip(COMPARISONS[0::2], COMPARISONS[1::2],

@@ -113,7 +113,7 @@ def _write_outputs(out: Path, results, metrics, studies, plant, seed, quick, com
                  discussion(metrics, quick, pred, studies, w_c=w_c, zeta_h=zeta_h,
                             sens=studies["sensitivity"])
                  + "\n\n" + studies["imperfections"]["text"], figures,
-                 studies, extra_sections=band_lines(bands) if bands else None)
+                 studies, extra_sections=band_lines(bands) if bands else None, bands=bands)
     out_paths = {"figures": figures, "metrics": out / "metrics.json", "report": out / "report.md"}
     if bands:
         write_bands_json(out / "bands.json", bands)
