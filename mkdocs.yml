@@ -32,6 +32,7 @@ nav:
       - experiments: api/experiments.md
       - analysis: api/analysis.md
       - export: api/export.md
+      - sweep: api/sweep.md
 
 markdown_extensions:
   - admonition

@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 TUTORIALS = sorted((DOCS / "tutorials").glob("*.md"))
 PACKAGES = ["differentiators", "plant", "control", "simulation", "trajectories", "io",
-            "experiments", "analysis"]
+            "experiments", "analysis", "sweep"]
 
 
 def _blocks(path, lang=""):

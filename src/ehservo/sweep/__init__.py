@@ -8,6 +8,7 @@ a spec (:mod:`ehservo.sweep.spec`) through a Dask cluster and returns one row pe
 from .engine import SweepExistsError, load_results, run_batch, run_sweep
 from .spec import SpecError, SweepSpec, load_spec
 from .summary import summary_table, write_summary
+from .tune import tune
 
 __all__ = ["SpecError", "SweepExistsError", "SweepSpec", "load_results", "load_spec",
-           "run_batch", "run_sweep", "summary_table", "write_summary"]
+           "run_batch", "run_sweep", "summary_table", "tune", "write_summary"]

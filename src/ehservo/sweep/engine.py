@@ -40,7 +40,20 @@ def _metric_names():
 
 
 def run_one(spec: SweepSpec, index: int) -> dict:
-    """Simulate run ``index`` of ``spec``; returns its row (never raises for a bad run)."""
+    """Simulate run ``index`` of ``spec``; returns its row (never raises for a bad run).
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The validated spec.
+    index : int
+        Global run index, ``0 <= index < spec.n_runs``.
+
+    Returns
+    -------
+    dict
+        The run's row: indices, seed, settings, metrics [SI], ``status`` and ``error``.
+    """
     from ..simulation import simulate
 
     r = spec.run(index)
@@ -68,7 +81,21 @@ def run_one(spec: SweepSpec, index: int) -> dict:
 
 
 def run_batch(doc: dict, indices: list) -> list:
-    """Dask task: the rows of runs ``indices`` of the spec ``doc`` (a plain dict)."""
+    """Dask task: the rows of runs ``indices`` of the spec ``doc``.
+
+    Parameters
+    ----------
+    doc : dict
+        The spec as a plain dict (``json.loads(spec.canonical())``), what travels to the
+        workers.
+    indices : list of int
+        Global run indices to simulate, each in ``0 .. n_runs - 1``.
+
+    Returns
+    -------
+    list of dict
+        One row per index, in the order given (the columns of :func:`run_sweep`'s frame).
+    """
     spec = SweepSpec(doc)
     return [run_one(spec, int(i)) for i in indices]
 
@@ -122,7 +149,20 @@ def _write_text(path: Path, text: str):
 
 
 def load_results(out) -> object:
-    """All finished runs under ``out`` (a sweep DIR) as one DataFrame sorted by run."""
+    """All finished runs of a sweep folder as one DataFrame.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The sweep's results folder (the ``out`` of :func:`run_sweep`, ``--out`` of
+        ``ehservo sweep``); its ``runs/part-*.parquet`` files are read.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The rows of every complete part file, sorted by ``run`` (columns as
+        :func:`run_sweep` returns); empty when there is none.
+    """
     import pandas as pd
     import pyarrow.parquet as pq
 
@@ -196,28 +236,44 @@ def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batc
 
     Parameters
     ----------
-    spec : path to a TOML spec, a dict of the same structure, or a SweepSpec
-        (:mod:`ehservo.sweep.spec`).
-    out : path of the results folder, or None (nothing written). With a folder, runs
-        already in ``out/runs`` are not computed again (resume).
-    scheduler : ``"tcp://host:port"`` of a running Dask scheduler, a
-        ``distributed.Client``, or None: a LocalCluster of ``workers`` processes.
-    workers : int, worker processes of the LocalCluster (default: the CPU count).
-    force : bool, keyword-only: replace results of a different spec in ``out``.
-    batch : int, keyword-only: runs per Dask task (default ``[sweep] batch`` or automatic).
-    progress : callable(done, total) or None, called after each finished batch (runs).
+    spec : str, pathlib.Path, dict, or SweepSpec
+        A path to a TOML spec, a dict of the same structure, or a validated spec
+        (:mod:`ehservo.sweep.spec`). Checked before any run.
+    out : str, pathlib.Path or None
+        Results folder: ``out/runs/part-FIRST-LAST.parquet`` (one file per finished batch)
+        and ``out/spec.json``. Runs already in ``out/runs`` are not computed again
+        (resume). None: nothing is written.
+    scheduler : str, distributed.Client or None
+        ``"tcp://host:port"`` of a running Dask scheduler, a connected client (left open),
+        or None: a new LocalCluster of ``workers`` processes, closed at the end.
+    workers : int or None
+        Worker processes of the LocalCluster, >= 1 (default: the CPU count); ignored with
+        a ``scheduler``.
+    force : bool
+        Delete the results of a different spec found in ``out`` and start again (without
+        it, :class:`SweepExistsError`).
+    batch : int or None
+        Runs per Dask task, >= 1 (default: ``[sweep] batch`` of the spec, else automatic:
+        large tasks first, small ones last).
+    progress : callable or None
+        ``progress(done, total)`` [runs], called once at the start (``done``: the runs
+        already in ``out``) and after each finished batch.
 
     Returns
     -------
-    pandas.DataFrame sorted by ``run``: ``run, combo, draw, seed``, the axis and drawn
-    values (``controller``, ``plant.beta``, ...), every metric of
-    :func:`ehservo.simulate` (SI units), ``status`` ("ok", "diverged", "error") and
-    ``error`` (text; empty when the run finished).
+    pandas.DataFrame
+        Sorted by ``run``: ``run, combo, draw, seed``, the axis and drawn values
+        (``controller``, ``plant.beta``, ...), every metric of :func:`ehservo.simulate`
+        (SI units), ``status`` (``"ok"``, ``"diverged"``, ``"error"``) and ``error`` (the
+        exception's text; empty when the run finished).
 
     Raises
     ------
     SpecError
-        Bad spec (key named), before any run; SweepExistsError for a different spec in out.
+        For a bad spec (the key named) or ``workers``, before any run; or a scheduler that
+        cannot be reached.
+    SweepExistsError
+        When ``out`` holds the results of a different spec and ``force`` is false.
     """
     spec = load_spec(spec)
     if workers is not None and not (isinstance(workers, int) and workers >= 1):
@@ -283,10 +339,28 @@ def _local_cluster_settings():
 
 
 def connect(scheduler=None, workers=None):
-    """(client, cluster) for a sweep: a new LocalCluster of ``workers`` processes (cluster
-    is returned, to close), a ``tcp://host:port`` address (cluster None), or a Client.
+    """A Dask client for a sweep, and the cluster it started (if any).
 
-    Raises SpecError naming the scheduler when it cannot be reached."""
+    Parameters
+    ----------
+    scheduler : str, distributed.Client or None
+        ``"tcp://host:port"`` of a running scheduler (10 s connection timeout), a client
+        (returned as is), or None: start a LocalCluster.
+    workers : int or None
+        Worker processes of the new LocalCluster (one thread each, no dashboard); default
+        the CPU count.
+
+    Returns
+    -------
+    tuple
+        ``(client, cluster)``; ``cluster`` is the new LocalCluster (the caller closes it
+        and the client) or None when ``scheduler`` was given.
+
+    Raises
+    ------
+    SpecError
+        Naming the scheduler when it cannot be reached.
+    """
     from distributed import Client, LocalCluster
 
     if scheduler is None:
@@ -332,7 +406,20 @@ def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done):
 
 
 def serial_rate(spec, n: int | None = None) -> float:
-    """Runs per second of ``spec``'s first ``n`` runs in this process (no Dask)."""
+    """Runs per second of ``spec``'s first ``n`` runs in this process (no Dask).
+
+    Parameters
+    ----------
+    spec : str, pathlib.Path, dict, or SweepSpec
+        The spec, as :func:`run_sweep` takes it.
+    n : int or None
+        Runs to time (default: all of them).
+
+    Returns
+    -------
+    float
+        Runs per second [1/s] of wall-clock time.
+    """
     spec = load_spec(spec)
     idx = range(spec.n_runs if n is None else min(n, spec.n_runs))
     t0 = time.perf_counter()

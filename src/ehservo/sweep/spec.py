@@ -9,6 +9,8 @@ A spec (see :func:`load_spec`)::
     controller = ["backstepping", "linear"]   # a name or a list (a list = one more axis)
     differentiator = "ard"
     duration = 4.0             # s (default: the trajectory's length)
+    delay = false              # one-sample computation delay (true/false, or a list)
+    batch = 20                 # runs per Dask task (default: automatic)
     [trajectory]               # constants: quintic distance, move_time, hold_before,
                                # hold_after [m, s]; sine amplitude [m], frequency [Hz]
     [plant]                    # BenchParams fields of the simulated bench
@@ -123,12 +125,28 @@ class Run:
 
 
 class SweepSpec:
-    """A validated sweep specification (from :func:`load_spec`).
+    """A validated sweep specification (usually from :func:`load_spec`); :class:`SpecError`
+    names the table and key at fault (``spec.toml: [plant] beta: ...``).
+
+    Parameters
+    ----------
+    doc : dict
+        The spec's tables (the TOML structure of the module docstring); copied.
+    source : str
+        Name of the spec in error messages (the file's path).
 
     Attributes
     ----------
-    doc : dict, the spec as given (TOML structure), normalised.
-    runs : int, draws per combination. seed : int. combos : list of dicts (axis values).
+    doc : dict
+        The spec as given, with the defaults of ``[sweep]`` filled in.
+    runs : int
+        Monte Carlo draws per combination.
+    seed : int
+        Root of the draws' ``numpy.random.SeedSequence``.
+    batch : int or None
+        Runs per Dask task (``[sweep] batch``), None for automatic batching.
+    combos : list of dict
+        Per combination: axis name (``controller``, ``plant.beta`` of a grid) -> value.
     """
 
     def __init__(self, doc: dict, source: str = "spec"):
@@ -334,6 +352,7 @@ class SweepSpec:
 
     @property
     def n_runs(self) -> int:
+        """Number of runs: combinations x draws."""
         return len(self.combos) * self.runs
 
     @property
@@ -353,6 +372,15 @@ class SweepSpec:
         return BenchParams(**const)
 
     def trajectory(self, name, duration):
+        """The reference trajectory (HoldMoveHold or Sine, ``[trajectory]`` constants).
+
+        Parameters
+        ----------
+        name : str
+            ``"quintic"`` (hold, quintic move, hold) or ``"sine"``.
+        duration : float or None
+            Length of a sine [s] (default ``[trajectory] duration``, else 10 s).
+        """
         from ..trajectories import HoldMoveHold, Sine
 
         o = dict(_TRAJ_OPTS[name])
@@ -364,7 +392,13 @@ class SweepSpec:
                     duration=duration or self.tables["trajectory"].get("duration", 10.0))
 
     def run(self, index: int) -> Run:
-        """The settings of run ``index`` (0 <= index < n_runs): axis values and draws."""
+        """The :class:`Run` (seed, axis values and draws [SI]) of one run index.
+
+        Parameters
+        ----------
+        index : int
+            ``0 <= index < n_runs`` (combination x runs + draw); else IndexError.
+        """
         if not 0 <= index < self.n_runs:
             raise IndexError(f"run index {index} outside 0..{self.n_runs - 1}")
         combo, draw = divmod(index, self.runs)
@@ -394,7 +428,13 @@ class SweepSpec:
         return Run(index, combo, draw, noise_seed, settings)
 
     def simulate_kwargs(self, r: Run) -> dict:
-        """Keyword arguments of :func:`ehservo.simulate` for run ``r``."""
+        """Keyword arguments of :func:`ehservo.simulate` for one run.
+
+        Parameters
+        ----------
+        r : Run
+            A run of this spec (from :meth:`run`).
+        """
         from ..control import design_params
         from ..plant import BenchParams, SensorParams
 
@@ -431,8 +471,18 @@ def _draw(val, default, rng, grid_value):
 
 
 def load_spec(spec) -> SweepSpec:
-    """A :class:`SweepSpec` from a path to a TOML file, a dict of the same structure, or a
-    SweepSpec (returned as is). Raises :class:`SpecError` naming the key at fault."""
+    """Read and validate a sweep spec.
+
+    Parameters
+    ----------
+    spec : str, pathlib.Path, dict, or SweepSpec
+        A path to a TOML file, a dict of the same structure, or a SweepSpec (returned).
+
+    Returns
+    -------
+    SweepSpec
+        The validated spec; :class:`SpecError` names the file or the key at fault.
+    """
     if isinstance(spec, SweepSpec):
         return spec
     if isinstance(spec, (str, Path)):

@@ -19,7 +19,18 @@ _META = {"run", "combo", "draw", "seed", "status", "error", "diverged"}
 
 def group_columns(df) -> list:
     """Columns that define a combination: controller, differentiator and every other axis
-    (grid values, list-valued [sweep] keys) that takes more than one value."""
+    (grid values, list-valued [sweep] keys) that takes more than one value.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Rows of a sweep (:func:`ehservo.sweep.run_sweep`, :func:`ehservo.sweep.load_results`).
+
+    Returns
+    -------
+    list of str
+        The column names.
+    """
     cols = ["controller", "differentiator"]
     combo_cols = [c for c in df.columns if c not in _META and c not in cols
                   and c not in SUMMARY_METRICS and df.groupby("combo")[c].nunique().max() <= 1
@@ -28,8 +39,21 @@ def group_columns(df) -> list:
 
 
 def summary_table(df):
-    """DataFrame: one row per combination and metric with median, p5, p95 (SI units) over
-    the runs that finished (status ok), and the counts of ok / diverged / error runs."""
+    """Percentiles of each metric per combination, over the runs that finished.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Rows of a sweep (:func:`ehservo.sweep.run_sweep`, :func:`ehservo.sweep.load_results`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per combination and metric of :data:`SUMMARY_METRICS`: the combination's
+        columns (:func:`group_columns`), ``metric``, ``median``, ``p5``, ``p95`` (SI units,
+        over the runs with status ``"ok"``; NaN when none) and the counts ``ok``,
+        ``diverged``, ``error`` of the combination's runs.
+    """
     import pandas as pd
 
     keys = group_columns(df)
@@ -75,7 +99,22 @@ def _label(keys, gkey):
 
 def write_figures(df, folder) -> list:
     """Histograms of the tracking errors per combination, and the maximum error against
-    every drawn parameter (mm on the axes). Returns the paths written."""
+    every drawn parameter (mm on the axes).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Rows of a sweep.
+    folder : str or pathlib.Path
+        Where the PNG files go (created): ``hist_max_abs_error_m.png``,
+        ``hist_mean_abs_error_m.png``, ``hist_static_error_m.png`` and
+        ``max_abs_error_vs_COLUMN.png`` per drawn numeric column (e.g. ``plant.beta``).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+    """
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -117,7 +156,21 @@ def write_figures(df, folder) -> list:
 
 
 def write_summary(df, out) -> tuple:
-    """Write ``out/summary.csv`` and ``out/figures/*.png``; returns (table, figure paths)."""
+    """Write ``out/summary.csv`` (:func:`summary_table`) and ``out/figures/*.png``
+    (:func:`write_figures`), atomically.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Rows of a sweep.
+    out : str or pathlib.Path
+        The sweep's results folder.
+
+    Returns
+    -------
+    tuple
+        ``(table, paths)``: the summary DataFrame and the list of figure paths.
+    """
     out = Path(out)
     tab = summary_table(df)
     _atomic_csv(tab, out / "summary.csv")

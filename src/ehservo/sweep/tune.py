@@ -45,7 +45,30 @@ _TUNE_KEYS = {"trials", "runs", "tv_weight", "parallel"}
 
 
 class TuneSpec:
-    """A sweep spec with a ``[tune]`` table, validated (keys named in errors)."""
+    """A sweep spec with a ``[tune]`` table, validated (:class:`SpecError` names the key).
+
+    Parameters
+    ----------
+    doc : dict
+        The spec's tables: a sweep spec with one controller plus ``[tune]``; copied.
+    source : str
+        Name of the spec in error messages (the file's path).
+
+    Attributes
+    ----------
+    trials : int
+        Optimiser budget (trials).
+    runs : int
+        Uncertainty draws per trial (the same draws for every trial).
+    tv_weight : float
+        Weight of the input's total variation in the cost [m s].
+    parallel : int
+        Trials evaluated at once.
+    bounds : dict
+        Gain name -> ``(lo, hi)`` search bounds (log scale when lo > 0).
+    base : SweepSpec
+        The sweep spec without ``[tune]``, ``[sweep] runs`` set to ``runs``.
+    """
 
     def __init__(self, doc: dict, source: str = "spec"):
         doc = copy.deepcopy(doc)
@@ -91,7 +114,15 @@ class TuneSpec:
                 self.with_gains({k: v})
 
     def with_gains(self, gains: dict, seed: int | None = None) -> SweepSpec:
-        """The sweep spec with ``gains`` as constants of [controller] (and another seed)."""
+        """The sweep spec with ``gains`` as constants of ``[controller]``.
+
+        Parameters
+        ----------
+        gains : dict
+            Gain name -> value (e.g. ``c1`` [1/s]).
+        seed : int or None
+            Another ``[sweep] seed`` (other draws), or None to keep the spec's.
+        """
         doc = copy.deepcopy(self.doc)
         doc["controller"].update({k: float(v) for k, v in gains.items()})
         if seed is not None:
@@ -100,8 +131,23 @@ class TuneSpec:
 
 
 def robust_cost(df, tv_weight: float = 1e-4) -> float:
-    """Cost [m] of one trial's runs: p95 of max |e| + tv_weight p95 of TV(u); inf if any
-    run diverged or failed."""
+    """Robust cost of one trial's runs.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The trial's rows (``status``, ``max_abs_error_m`` [m], ``u_total_variation_per_s``
+        [1/s]).
+    tv_weight : float
+        Weight of the input's total variation [m s].
+
+    Returns
+    -------
+    float
+        95th percentile of ``max_abs_error_m`` plus ``tv_weight`` times the 95th percentile
+        of ``u_total_variation_per_s`` [m]; inf when a run diverged or failed or there is
+        no run.
+    """
     if len(df) == 0 or (df["status"] != "ok").any():
         return math.inf
     e95 = float(np.percentile(df["max_abs_error_m"].to_numpy(float), 95))
@@ -110,7 +156,15 @@ def robust_cost(df, tv_weight: float = 1e-4) -> float:
 
 
 def evaluate(client, specs: list) -> list:
-    """Run every spec of ``specs`` on ``client`` at once; one DataFrame per spec."""
+    """Run every spec of ``specs`` on ``client`` at once; one DataFrame per spec.
+
+    Parameters
+    ----------
+    client : distributed.Client
+        A connected Dask client.
+    specs : list of SweepSpec
+        The specs (e.g. one per trial).
+    """
     import pandas as pd
 
     n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
@@ -133,19 +187,38 @@ def _client(scheduler, workers):
 
 
 def tune(spec, out=None, scheduler=None, workers=None, *, progress=None) -> dict:
-    """Search the [tune] gains of ``spec`` (path, dict) for the lowest robust cost.
+    """Search the ``[tune]`` gains of ``spec`` for the lowest robust cost.
 
     Parameters
     ----------
-    spec : path to a TOML file or dict: a sweep spec plus a ``[tune]`` table.
-    out : folder for ``tuned.toml``, ``trials.csv`` and ``tune_cost.png``, or None.
-    scheduler, workers : as :func:`ehservo.sweep.run_sweep`.
-    progress : callable(done_trials, total_trials, best_cost) or None.
+    spec : str, pathlib.Path, dict, or TuneSpec
+        A path to a TOML file or a dict: a sweep spec (one controller) plus a ``[tune]``
+        table (module docstring of :mod:`ehservo.sweep.tune`).
+    out : str, pathlib.Path or None
+        Folder for ``tuned.toml``, ``trials.csv`` and ``tune_cost.png`` (created), or None
+        (nothing written).
+    scheduler : str, distributed.Client or None
+        As :func:`ehservo.sweep.run_sweep`: an address, a client, or None for a new
+        LocalCluster.
+    workers : int or None
+        Worker processes of the new LocalCluster (default: the CPU count).
+    progress : callable or None
+        ``progress(done_trials, total_trials, best_cost)`` (cost [m]), called after each
+        group of ``parallel`` trials.
 
     Returns
     -------
-    dict: ``gains`` (best, for ``controller_options``), ``cost`` [m], ``default_cost`` [m]
-    (the controller's own defaults on the same draws), ``trials`` (DataFrame).
+    dict
+        ``gains`` (the best, for ``simulate(..., controller_options=...)``), ``cost`` [m],
+        ``default_cost`` [m] (the controller's own defaults on the same draws) and
+        ``trials`` (DataFrame: ``trial``, the gains, ``cost_m`` [m], ``bad_fraction``).
+
+    Raises
+    ------
+    SpecError
+        For a bad spec, naming the key.
+    RuntimeError
+        When every trial diverged or failed.
     """
     import optuna
     import pandas as pd
