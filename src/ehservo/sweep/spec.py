@@ -138,7 +138,7 @@ class SweepSpec:
     Attributes
     ----------
     doc : dict
-        The spec as given, with the defaults of ``[sweep]`` filled in.
+        The spec as given, ``[sweep]`` trajectory, controller, differentiator, delay filled in.
     runs : int
         Monte Carlo draws per combination.
     seed : int
