@@ -78,7 +78,9 @@ def main(argv=None):
     cluster.close()
     assert len(df) == spec.n_runs
     # serial, this process (warmed)
+    t0 = time.perf_counter()
     _warm(doc)
+    t_warm_ser = time.perf_counter() - t0
     t0 = time.perf_counter()
     c0 = time.process_time()
     for i in range(spec.n_runs):
@@ -92,8 +94,10 @@ def main(argv=None):
           f"({n_tasks} tasks); serial {t_ser:.2f} s = {r_ser:.1f} runs/s")
     print(f"ratio Dask / serial: {r_dask / r_ser:.2f}x (target >= 1.6x on 2 cores)")
     cold = t_start + t_warm + t_dask
-    print(f"cold, with the cluster's start and warm-up (paid once per sweep command): "
-          f"{cold:.2f} s -> {t_ser / cold:.2f}x the serial loop")
+    cold_ser = t_warm_ser + t_ser
+    print(f"cold, each side with its start-up (paid once per sweep command): Dask "
+          f"{cold:.2f} s (cluster start, workers' warm-up, runs), serial {cold_ser:.2f} s "
+          f"(warm-up {t_warm_ser:.2f} s, runs) -> {cold_ser / cold:.2f}x")
     extra = (t_dask - t_ser / n_workers) / n_tasks
     print(f"per-task overhead: empty-task round trip {t_task * 1e3:.2f} ms; sweep wall time "
           f"beyond serial work / workers: {extra * 1e3:.1f} ms per task")

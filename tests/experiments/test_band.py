@@ -1,6 +1,7 @@
 """The paper's numbers against a Monte Carlo band (ehservo.experiments.band)."""
 
 import json
+import math
 
 import pytest
 
@@ -9,6 +10,7 @@ from ehservo.experiments.band import (
     band_specs,
     has_null_bias,
     run_bands,
+    verdict_lines,
     write_bands_json,
 )
 from ehservo.experiments.report import COMPARISONS
@@ -66,3 +68,16 @@ def test_report_comparison_table_gains_the_band_columns(tmp_path):
                            f"({_fmt_len(r['median'])}) | {'yes' if r['inside'] else 'no'} |")
     write_report(tmp_path / "plain.md", metrics, BenchParams(), {"seed": 0}, "", [])
     assert "band p5" not in (tmp_path / "plain.md").read_text()
+
+
+def test_a_band_with_no_finished_run_is_not_a_verdict():
+    """All runs diverged: the band is undefined ("n/a"), not "nan mm" and not "outside"."""
+    from ehservo.experiments.report import band_cells
+
+    r = {"id": "x", "metric": "m", "label": "l", "paper": 1e-4, "p5": math.nan,
+         "median": math.nan, "p95": math.nan, "inside": False, "n_ok": 0, "n_bad": 8}
+    assert band_cells(r) == ("n/a (no finished run of 8)", "n/a")
+    b = {"runs": 8, "bands": [r], "uncertainties": {}, "null_bias": True}
+    assert "nan" not in "\n".join(band_lines(b) + verdict_lines(b))
+    ok = dict(r, p5=1e-4, median=2e-4, p95=3e-4, inside=True, n_ok=8, n_bad=0)
+    assert band_cells(ok) == ("0.100 mm - 0.300 mm (0.200 mm)", "yes")

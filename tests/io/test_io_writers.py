@@ -76,3 +76,25 @@ def test_ctrl_c_right_after_the_temporary_is_created_leaves_nothing(tmp_path, mo
             body_ran.append(1)
     assert os.listdir(tmp_path) == [] and body_ran == []
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_held_ctrl_c_reaches_the_installed_handler_once_per_signal(tmp_path):
+    import os
+    import signal
+
+    from ehservo.io.atomic import _sigint_held
+
+    calls = []
+    old = signal.signal(signal.SIGINT, lambda signum, frame: calls.append(signum))
+    try:
+        with _sigint_held():
+            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), signal.SIGINT)
+            assert calls == []  # held
+        assert calls == [signal.SIGINT, signal.SIGINT]
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        with _sigint_held():
+            os.kill(os.getpid(), signal.SIGINT)
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN  # dropped, as ignored
+    finally:
+        signal.signal(signal.SIGINT, old)

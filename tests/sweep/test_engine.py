@@ -7,7 +7,7 @@ import pytest
 from sweep_specs import short_spec
 
 from ehservo import __version__
-from ehservo.sweep import SweepExistsError, load_results, load_spec, run_sweep
+from ehservo.sweep import SpecError, SweepExistsError, load_results, load_spec, run_sweep
 from ehservo.sweep.engine import MAX_BATCH, MIN_BATCH, _batches, connect
 
 
@@ -96,7 +96,8 @@ def test_existing_scheduler_by_address(client):
 
 
 def test_automatic_batches_give_the_same_frame(client):
-    spec = short_spec()
+    # a law's own options are columns of its rows only: batches straddle the two laws
+    spec = short_spec(controller={"backstepping": {"c1": {"grid": [40.0, 60.0]}}})
     pd.testing.assert_frame_equal(run_sweep(spec, scheduler=client),
                                   run_sweep(spec, scheduler=client, batch=1))
 
@@ -115,13 +116,11 @@ def test_guided_batches_cover_the_runs_large_first(n, workers):
     assert _batches(idx, 3, workers) == [idx[i:i + 3] for i in range(0, n, 3)]
 
 
-def _worker_settings():
+def _worker_settings(dask_worker):
     import os
 
-    import dask
-
     return (os.environ.get("MALLOC_TRIM_THRESHOLD_"),
-            dask.config.get("distributed.worker.profile.enabled"),
+            any("profile" in k for k in dask_worker.periodic_callbacks),
             os.environ.get("OMP_NUM_THREADS"))
 
 
@@ -140,3 +139,37 @@ def test_local_cluster_workers_without_trim_and_profiler(monkeypatch, parent, wo
     import os
 
     assert os.environ["MALLOC_TRIM_THRESHOLD_"] == parent  # this process's is put back
+
+
+def test_resume_reads_the_stored_spec_with_todays_defaults_and_guards_the_numbering(
+        tmp_path, client):
+    out = tmp_path / "sw"
+    spec = short_spec(controller={"backstepping": {"c1": {"grid": [40.0, 60.0]}}})
+    df = run_sweep(spec, out=out, scheduler=client)
+    assert len(df) == 3 * 3 and (df["controller"] == "linear").sum() == 3  # not repeated
+    spec_file = out / "spec.json"
+    saved = json.loads(spec_file.read_text())
+    assert saved["layout"] == 2
+    # a spec.json written before some defaults were spelled out still matches: resumed
+    for k in ("trajectory", "differentiator", "delay"):  # the defaults this spec uses
+        saved["spec"]["sweep"].pop(k, None)
+    spec_file.write_text(json.dumps(saved))
+    seen = []
+    run_sweep(spec, out=out, scheduler=client, progress=lambda d, t: seen.append(d))
+    assert seen == [9]  # everything was on disk
+    # ... but results numbered by the older layout (no "layout": the other controllers'
+    # runs repeated per grid value) are not mixed with today's numbering
+    saved.pop("layout")
+    spec_file.write_text(json.dumps(saved))
+    with pytest.raises(SweepExistsError, match="older ehservo"):
+        run_sweep(spec, out=out, scheduler=client)
+    assert len(run_sweep(spec, out=out, scheduler=client, force=True)) == 9
+    spec_file.write_text("{not json")
+    with pytest.raises(SweepExistsError, match="unreadable"):
+        run_sweep(spec, out=out, scheduler=client)
+
+
+@pytest.mark.parametrize("bad", [0, -1, 2.5, True, "3"])
+def test_bad_batch_is_refused_before_any_cluster(bad):
+    with pytest.raises(SpecError, match="batch: runs per task"):
+        run_sweep(short_spec(), batch=bad)

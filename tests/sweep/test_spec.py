@@ -33,9 +33,13 @@ def test_gains_valid_for_one_law_only_go_in_its_subtable():
     with pytest.raises(SpecError, match=r"\[controller\] c1"):  # linear has no c1
         load_spec(short_spec(controller={"c1": 60.0}))
     s = load_spec(short_spec(controller={"backstepping": {"c1": {"grid": [40.0, 60.0]}}}))
-    assert len(s.combos) == 2 * 2  # the grid multiplies with the controller axis
+    # the grid varies only backstepping's combinations: linear's is not repeated per value
+    # (it was, once: 4 combinations, linear's 3 draws run twice and counted twice)
+    assert len(s.combos) == 2 + 1 and s.pruned
+    assert [(c["controller"], c["controller.backstepping.c1"]) for c in s.combos] == [
+        ("backstepping", 40.0), ("backstepping", 60.0), ("linear", None)]
     kw = [s.simulate_kwargs(s.run(i)) for i in range(s.n_runs)]
-    assert [k["controller_options"] for k in kw if k["controller"] == "linear"] == [None] * 6
+    assert [k["controller_options"] for k in kw if k["controller"] == "linear"] == [None] * 3
     assert sorted({k["controller_options"]["c1"] for k in kw
                    if k["controller"] == "backstepping"}) == [40.0, 60.0]
 
@@ -77,3 +81,23 @@ def test_key_order_in_the_file_does_not_change_the_draws():
     b["plant"] = dict(reversed(list(b["plant"].items())))
     assert list(a["plant"]) != list(b["plant"])
     assert load_spec(a).run(3) == load_spec(b).run(3)
+
+
+def test_relative_needs_a_default_so_not_in_controller_or_differentiator_options():
+    # was a TypeError traceback at the CLI (None * (1 + lo)); now the key is named
+    with pytest.raises(SpecError, match=r"\[controller\.backstepping\] c1: 'relative'"):
+        load_spec(short_spec(sweep={"controller": "backstepping"},
+                             controller={"backstepping": {"c1": {"relative": [-0.1, 0.1]}}}))
+    with pytest.raises(SpecError, match=r"\[differentiator\] gamma: 'relative'"):
+        load_spec(short_spec(differentiator={"gamma": {"relative": [-0.1, 0.1]}}))
+
+
+def test_defaults_spelled_out_and_batch_do_not_change_the_spec():
+    base = load_spec(short_spec())
+    assert load_spec(short_spec(sweep={"seed": 7, "batch": 5})).canonical() == base.canonical()
+    plain = {"sweep": {"runs": 3}}
+    spelled = {"sweep": {"runs": 3, "seed": 0, "trajectory": "quintic",
+                         "controller": "backstepping", "differentiator": "ard",
+                         "delay": False, "duration": None}}
+    assert load_spec(plain).canonical() == load_spec(spelled).canonical()
+    assert load_spec(plain).canonical() != load_spec({"sweep": {"runs": 4}}).canonical()

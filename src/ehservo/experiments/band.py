@@ -29,7 +29,7 @@ import numpy as np
 
 from ..io.atomic import write_text_atomic
 from .paper import QUINTIC_DISTANCE, QUINTIC_DURATION, SINE_AMPLITUDE, SINE_FREQUENCY
-from .report import COMPARISONS, _fmt_len
+from .report import COMPARISONS, _fmt_len, band_cells
 
 __all__ = ["UNCERTAINTIES", "band_lines", "band_specs", "run_bands", "verdict_lines",
            "write_bands_json"]
@@ -123,9 +123,9 @@ def band_lines(b: dict) -> list:
              "| quantity | paper | band p5 - p95 (median) | paper inside? | runs ok / bad |",
              "|---|---|---|---|---|"]
     for r in b["bands"]:
-        lines.append(f"| {r['label']} | {_fmt_len(r['paper'])} | {_fmt_len(r['p5'])} - "
-                     f"{_fmt_len(r['p95'])} ({_fmt_len(r['median'])}) | "
-                     f"{'yes' if r['inside'] else 'no'} | {r['n_ok']} / {r['n_bad']} |")
+        band, verdict = band_cells(r)
+        lines.append(f"| {r['label']} | {_fmt_len(r['paper'])} | {band} | {verdict} | "
+                     f"{r['n_ok']} / {r['n_bad']} |")
     return lines + [""]
 
 
@@ -134,9 +134,10 @@ def verdict_lines(b: dict) -> list:
     out = [f"the paper's numbers against the 5th-95th percentile of {b['runs']} runs over "
            "the bench's uncertainty:"]
     for r in b["bands"]:
+        band, verdict = band_cells(r)
         out.append(f"  {r['label']:44s} paper {_fmt_len(r['paper']):>9s}   band "
-                   f"{_fmt_len(r['p5'])} - {_fmt_len(r['p95'])}   "
-                   + ("inside" if r["inside"] else "OUTSIDE"))
+                   f"{band.split(' (')[0] if verdict != 'n/a' else band}   "
+                   + {"yes": "inside", "no": "OUTSIDE"}.get(verdict, "n/a"))
     if not b["null_bias"]:
         out.append("  (valve null bias not in the band: BenchParams has no null_bias)")
     return out

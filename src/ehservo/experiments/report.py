@@ -77,6 +77,16 @@ def _fmt_len(v):
     return f"{v * 1e6:.0f} um" if abs(v) < 1e-4 else f"{v * 1e3:.3f} mm"
 
 
+def band_cells(r: dict) -> tuple:
+    """(band, verdict) texts of one band entry of :func:`ehservo.experiments.band.run_bands`:
+    ``"p5 - p95 (median)"`` and ``"yes"``/``"no"``, or ``"n/a"`` for both when no run
+    finished with a finite value (the band is then undefined, not outside)."""
+    if not (r["n_ok"] and all(math.isfinite(r[k]) for k in ("p5", "median", "p95"))):
+        return f"n/a (no finished run of {r['n_ok'] + r['n_bad']})", "n/a"
+    return (f"{_fmt_len(r['p5'])} - {_fmt_len(r['p95'])} ({_fmt_len(r['median'])})",
+            "yes" if r["inside"] else "no")
+
+
 def _ratio(a, b):
     if a is None or b is None or b == 0:
         return "n/a"
@@ -159,9 +169,10 @@ def write_report(path: Path, metrics: dict, plant: BenchParams, config: dict,
     by_id = {(r["id"], r["metric"]): r for r in (bands or {}).get("bands", [])}
     lines += ["## Our numbers beside the paper's", ""]
     if by_id:
-        lines += [f"Band: 5th-95th percentile (median) over {bands['runs']} Monte Carlo runs "
-                  "of the bench's uncertainty (section 'The paper's numbers against a band' "
-                  "lists it); inside: whether the paper's value falls in the band.", "",
+        lines += [f"Band: 5th-95th percentile (median) over the finished runs of "
+                  f"{bands['runs']} Monte Carlo draws of the bench's uncertainty (section "
+                  "'The paper's numbers against a band' lists it and the runs that did not "
+                  "finish); inside: whether the paper's value falls in the band.", "",
                   "| quantity | paper | simulation | band p5 - p95 (median) | paper inside? |",
                   "|---|---|---|---|---|"]
     else:
@@ -171,8 +182,8 @@ def write_report(path: Path, metrics: dict, plant: BenchParams, config: dict,
         row = f"| {label} (`{exp_id}`, `{metric}`) | {_fmt_len(value)} | {_fmt_len(ours)} |"
         if by_id:
             r = by_id.get((exp_id, metric))
-            row += (f" {_fmt_len(r['p5'])} - {_fmt_len(r['p95'])} ({_fmt_len(r['median'])}) "
-                    f"| {'yes' if r['inside'] else 'no'} |" if r else " - | - |")
+            cells = band_cells(r) if r else ("-", "-")
+            row += f" {cells[0]} | {cells[1]} |"
         lines.append(row)
     lines += ["", "Ratio linear / backstepping (the paper: about 2):", "",
               "| quantity | paper | simulation |", "|---|---|---|"]

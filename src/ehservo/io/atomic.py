@@ -276,10 +276,15 @@ def check_output_dir(path, *, what: str = "path") -> Path:
 def _sigint_held():
     """Hold Ctrl-C (SIGINT) over a few statements that must not be split: creating a
     temporary file or folder and entering the ``try`` that removes it. A SIGINT arriving
-    meanwhile is delivered when the block ends (``KeyboardInterrupt`` from Python's default
-    handler, or whatever handler was installed), so it is never lost and never leaves a
-    temporary behind (it did, about 1 time in 20, from inside ``tempfile.mkstemp``)."""
-    if threading.current_thread() is not threading.main_thread():
+    meanwhile is delivered when the block ends, once per signal received, to the handler
+    that was installed: with Python's default handler (``KeyboardInterrupt``) or any handler
+    that raises, inside the caller's clean-up, so it is never lost and never leaves a
+    temporary behind (it did, about 1 time in 20, from inside ``tempfile.mkstemp``); with
+    ``SIG_DFL`` the process ends as it would have; ``SIG_IGN`` drops it. Nothing is held off
+    the main thread, or when the installed handler is not Python's (``signal.getsignal``
+    gives None: it could not be put back)."""
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is None):
         yield
         return
     held = []
@@ -288,9 +293,9 @@ def _sigint_held():
         yield
     finally:
         signal.signal(signal.SIGINT, old)
-        if held:
+        for frame in held:
             if callable(old):
-                old(signal.SIGINT, held[0])
+                old(signal.SIGINT, frame)
             elif old == signal.SIG_DFL:
                 os.kill(os.getpid(), signal.SIGINT)
 

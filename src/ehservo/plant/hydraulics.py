@@ -107,10 +107,10 @@ def _tanh(x):
     Within 2.3e-16 absolute of ``math.tanh`` (measured on 1e6 arguments from 1e-3 to 5;
     below |x| ~ 1e-3 the relative error grows as ~1e-16 / |x|, an absolute error of the
     same 1e-16). In the plant's friction this is ~1e-14 N, far below the integrator's
-    truncation, and it halves the cost of the plant: the C library's tanh (and expm1) is
-    slow for the mid-range arguments of a hold (|v| ~ v_tanh) and lies on the critical
-    path of every RK4 stage, where exp is table-driven and fast
-    (``benchmarks/bench_closed_loop.py``).
+    truncation. The C library's tanh (and expm1) is slow for the mid-range arguments of a
+    hold (|v| ~ v_tanh) and lies on the critical path of every RK4 stage, where exp is
+    table-driven and fast: with the reciprocals of :func:`friction_dry`, 10 s of the plant
+    went from 12 to 7.7 ms (``benchmarks/bench_plant.py``).
     """
     t = math.exp(-2.0 * abs(x))
     return math.copysign((1.0 - t) / (1.0 + t), x)
@@ -124,8 +124,9 @@ def friction_dry(v, p):
     ``M a = S dp - h(v) - b v + M g_y`` (eq. (7) prints ``+h``; we use the sign of eq. (13)).
     """
     fc = p[I_FC]
-    # reciprocals of parameters: hoisted out of the integrator's loops, so each RK4 stage
-    # multiplies instead of dividing on its critical path (results differ in the last bit)
+    # reciprocals of parameters: loop-invariant, so the compiler can hoist them out of the
+    # integrator's loops and each RK4 stage multiplies instead of dividing on its critical
+    # path (results differ in the last bit)
     stribeck = math.exp(-abs(v) * (1.0 / p[I_VS]))
     return (fc + (p[I_FS] - fc) * stribeck) * _tanh(v * (1.0 / p[I_VTANH]))
 

@@ -111,9 +111,12 @@ def _frame(rows, spec: SweepSpec):
     import pandas as pd
 
     floats = set(_metric_names()) - {"diverged"}
+    # the union of the rows' keys, in order: a law's options are columns of its rows only
+    # (a linear row has no controller.c1); missing values are None, NaN in float columns
+    keys = dict.fromkeys(k for r in rows for k in r)
     cols = {}
-    for k in (rows[0] if rows else ()):
-        vals = [r[k] for r in rows]
+    for k in keys:
+        vals = [r.get(k) for r in rows]
         if k in floats:
             cols[k] = np.array(vals, dtype=np.float64)
         elif k == "error":
@@ -174,18 +177,47 @@ def load_results(out) -> object:
     return df.sort_values("run").drop_duplicates("run").reset_index(drop=True)
 
 
+#: numbering of runs in a results folder (spec.json "layout"): 2 since a [controller.NAME]
+#: grid varies only NAME's combinations (SweepSpec._expand); 1 (absent) before
+RUN_LAYOUT = 2
+
+
+def _same_spec(stored, spec: SweepSpec) -> bool:
+    """Whether ``stored`` (the spec saved in spec.json, a dict) is ``spec``, both read with
+    today's defaults (a spec saved before a default was written in still matches)."""
+    if not isinstance(stored, dict):
+        return False
+    try:
+        return SweepSpec(stored).canonical() == spec.canonical()
+    except SpecError:
+        return False
+
+
 def _prepare_dir(spec: SweepSpec, out: Path, force: bool):
     runs_dir = out / "runs"
     spec_file = out / "spec.json"
     if out.exists() and not out.is_dir():
         raise SpecError(f"{out}: exists and is not a folder")
     if spec_file.exists():
-        old = json.loads(spec_file.read_text()).get("spec")
-        if old != json.loads(spec.canonical()):
+        try:
+            stored = json.loads(spec_file.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            stored, why = {}, f"unreadable ({exc})"
+        else:
+            why = "a different spec"
+        if not _same_spec(stored.get("spec") if isinstance(stored, dict) else None, spec):
             if not force:
                 raise SweepExistsError(
-                    f"{out} holds the results of a different spec ({spec_file}); use another "
+                    f"{out} holds the results of {why} ({spec_file}); use another "
                     "folder, or --force (force=True) to delete them and start again")
+            shutil.rmtree(runs_dir, ignore_errors=True)
+        elif stored.get("layout", 1) != RUN_LAYOUT and spec.pruned:
+            if not force:
+                raise SweepExistsError(
+                    f"{out} was written by an older ehservo, which numbered the runs of a "
+                    "[controller.NAME] or [differentiator.NAME] grid differently (it repeated "
+                    "the other names' runs once per grid value); use --force (force=True) to "
+                    "delete them and start again")
             shutil.rmtree(runs_dir, ignore_errors=True)
     elif runs_dir.exists() and any(runs_dir.glob("part-*.parquet")):
         if not force:
@@ -196,7 +228,8 @@ def _prepare_dir(spec: SweepSpec, out: Path, force: bool):
     from .. import __version__
 
     _write_text(spec_file, json.dumps({"spec": json.loads(spec.canonical()),
-                                       "ehservo_version": __version__}, indent=2) + "\n")
+                                       "layout": RUN_LAYOUT, "ehservo_version": __version__},
+                                      indent=2) + "\n")
     for stale in runs_dir.glob(".part-*.tmp*"):  # left by a killed (not interrupted) run
         stale.unlink()
     return runs_dir
@@ -278,6 +311,9 @@ def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batc
     spec = load_spec(spec)
     if workers is not None and not (isinstance(workers, int) and workers >= 1):
         raise SpecError(f"workers must be an integer >= 1, got {workers!r}")
+    if batch is not None and not (isinstance(batch, int) and not isinstance(batch, bool)
+                                  and batch >= 1):
+        raise SpecError(f"batch: runs per task, an integer >= 1, got {batch!r}")
     batch = batch if batch is not None else spec.batch
     out = Path(out) if out is not None else None
     all_idx = list(range(spec.n_runs))
@@ -303,6 +339,7 @@ def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batc
 
 
 _TRIM = "MALLOC_TRIM_THRESHOLD_"
+_DASK_TRIM = "65536"  # the value of Dask's distributed.yaml (nanny pre-spawn-environ)
 
 
 @contextlib.contextmanager
@@ -319,14 +356,18 @@ def _local_cluster_settings():
       of wall time. A sweep's worker holds a few MB. Dask's nanny writes the variable into
       this process's environment when it spawns a worker, so a value equal to Dask's own is
       also left out of the environment the workers are spawned with (and put back after);
-      any other value is the user's and is kept.
+      any other value, in the environment or in the Dask config, is the user's and is kept.
+      A worker that its nanny restarts later (after a crash) gets Dask's value again. The
+      environment is changed for the time the cluster starts: do not start processes from
+      other threads meanwhile.
     """
     import dask
 
     env = dict(dask.config.get("distributed.nanny.pre-spawn-environ", default={}) or {})
-    dask_value = env.pop(_TRIM, None)
+    if str(env.get(_TRIM)) == _DASK_TRIM:  # Dask's default; a user's own value is kept
+        del env[_TRIM]
     inherited = os.environ.get(_TRIM)
-    drop = dask_value is not None and inherited == str(dask_value)
+    drop = _TRIM not in env and inherited == _DASK_TRIM
     if drop:
         del os.environ[_TRIM]
     try:

@@ -178,6 +178,9 @@ class SweepSpec:
         if self.batch is not None and not (isinstance(self.batch, int) and self.batch >= 1):
             raise SpecError(f"{source}: [sweep] batch: runs per task, an integer >= 1, "
                             f"got {self.batch!r}")
+        # defaults written in, so that a spec that spells one out is the same spec
+        sw["runs"], sw["seed"] = self.runs, self.seed
+        sw.setdefault("duration", None)
         sw.setdefault("trajectory", "quintic")
         sw.setdefault("controller", "backstepping")
         sw.setdefault("differentiator", "ard")
@@ -267,10 +270,15 @@ class SweepSpec:
             tab = self.tables[table]
             for k, v in tab.items():
                 if isinstance(v, dict) and k in names and not set(v) & set(FORMS):
-                    for kk, vv in v.items():
-                        _check_form(f"{self.source}: [{table}.{k}] {kk}", vv)
+                    items = [(f"[{table}.{k}] {kk}", vv) for kk, vv in v.items()]
                 else:
-                    _check_form(f"{self.source}: [{table}] {k}", v)
+                    items = [(f"[{table}] {k}", v)]
+                for where, vv in items:
+                    _check_form(f"{self.source}: {where}", vv)
+                    if isinstance(vv, dict) and "relative" in vv:
+                        raise SpecError(f"{self.source}: {where}: 'relative' scales a default "
+                                        f"value, and {table} options have none here; give "
+                                        "the range itself, e.g. { uniform = [lo, hi] }")
             for name in names:
                 if not isinstance(name, str):
                     raise SpecError(f"{self.source}: [sweep] {table}: names are strings, "
@@ -345,10 +353,28 @@ class SweepSpec:
         return out
 
     def _expand(self):
+        """The combinations: the product of the axes, where a grid of ``[controller.NAME]``
+        (or ``[differentiator.NAME]``) varies only the combinations that use NAME (the others
+        get None for it and are kept once, not repeated per grid value)."""
         sw = self.doc["sweep"]
         axes = [(k, self._axis_values(sw, k)) for k in _AXIS_KEYS] + self._grid_keys()
-        return [dict(zip([a for a, _ in axes], vals, strict=True))
-                for vals in itertools.product(*[v for _, v in axes])]
+        names = [a for a, _ in axes]
+        combos, seen, n_product = [], set(), 0
+        for vals in itertools.product(*[v for _, v in axes]):
+            n_product += 1
+            c = dict(zip(names, vals, strict=True))
+            for k in names:
+                table, _, rest = k.partition(".")
+                if table in ("controller", "differentiator") and "." in rest \
+                        and rest.split(".", 1)[0] != c[table]:
+                    c[k] = None
+            key = json.dumps(c, sort_keys=True)
+            if key not in seen:
+                seen.add(key)
+                combos.append(c)
+        #: True when named grids made the product repeat combinations (see _expand)
+        self.pruned = len(combos) < n_product
+        return combos
 
     @property
     def n_runs(self) -> int:
@@ -361,8 +387,11 @@ class SweepSpec:
         return [k for k in self.combos[0] if len({json.dumps(c[k]) for c in self.combos}) > 1]
 
     def canonical(self) -> str:
-        """The spec as canonical JSON (compared on resume)."""
-        return json.dumps(self.doc, sort_keys=True, separators=(",", ":"))
+        """The spec as canonical JSON (compared on resume): defaults written in, keys
+        sorted, without ``[sweep] batch`` (task sizes do not change the results)."""
+        doc = copy.deepcopy(self.doc)
+        doc["sweep"].pop("batch", None)
+        return json.dumps(doc, sort_keys=True, separators=(",", ":"))
 
     def nominal_plant(self):
         """BenchParams with the constants of [plant] (what the controller is designed on)."""
