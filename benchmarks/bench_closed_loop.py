@@ -6,7 +6,8 @@ Prints the first-call time (compilation or numba's cache), the best of 5 runs of
 ``simulate()`` for 10 s of the quintic-after-hold trajectory with backstepping and the ARD,
 the real-time factor, and the ratio against the same loop written in Python around
 ``scipy.integrate.solve_ivp`` restarted at each 1 ms tick (same sensors, same ARD, same
-control law; run for ``--ivp-seconds`` and scaled to 10 s).
+control law; run for ``--ivp-seconds`` and scaled to 10 s). Last, the same runs in one
+thread per CPU against one thread (the compiled loop releases the GIL).
 """
 
 from __future__ import annotations
@@ -84,6 +85,28 @@ def main(argv=None):
           f"{args.ivp_seconds:g} s, scaled) -> the compiled loop is {ivp / best:.0f}x faster; "
           f"max |y_python - y_numba| over that window {dy * 1e9:.2f} nm")
     print("target: >= 800x real time (<= 12.5 ms per 10 s run)")
+
+    # the compiled loop releases the GIL: simulate() calls in threads run in parallel
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+
+    n_threads = os.cpu_count() or 1
+
+    def batch(seeds):
+        for s in seeds:
+            simulate(traj, "backstepping", "ard", duration=10.0, seed=s)
+
+    seeds = list(range(8 * n_threads))
+    t0 = time.perf_counter()
+    batch(seeds)
+    t_serial = time.perf_counter() - t0
+    with ThreadPoolExecutor(n_threads) as ex:
+        t0 = time.perf_counter()
+        list(ex.map(batch, [seeds[i::n_threads] for i in range(n_threads)]))
+        t_threads = time.perf_counter() - t0
+    print(f"{len(seeds)} runs in {n_threads} threads: {t_threads:.2f} s against {t_serial:.2f} s "
+          f"in one -> {t_serial / t_threads:.2f}x (the loop is compiled with nogil; the Python "
+          f"around it, ~15 % of a run, holds the GIL)")
 
 
 if __name__ == "__main__":

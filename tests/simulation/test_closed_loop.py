@@ -243,3 +243,19 @@ def test_numeric_arguments_are_validated(kwargs, exc, fragment):
 def test_options_are_keyword_only():
     with pytest.raises(TypeError, match="positional"):
         simulate(TRAJ["sine"], "linear", "ard", 2.0)
+
+
+def test_runs_in_threads_give_the_serial_results():
+    """The compiled loop releases the GIL (numba nogil): simulate() calls in a thread pool
+    run their loops in parallel. Each works on its own arrays, so the results must be the
+    serial ones, bit for bit."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    traj = Sine(0.05, 0.5)
+    serial = [simulate(traj, duration=1.5, seed=s) for s in range(4)]
+    with ThreadPoolExecutor(2) as ex:
+        threaded = list(ex.map(lambda s: simulate(traj, duration=1.5, seed=s), range(4)))
+    for a, b in zip(serial, threaded, strict=True):
+        np.testing.assert_array_equal(a.y, b.y)
+        np.testing.assert_array_equal(a.u, b.u)
+        assert a.metrics == b.metrics

@@ -148,7 +148,7 @@ def control_u(kind, yd, vd, ad, jd, ym, v_hat, a_hat, p1m, p2m, pPm, pTm, gains,
     return linear_u(yd, vd, ad, jd, ym, v_hat, a_hat, gains)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def closed_loop(ref, x0, p, n_sub, dt, pm, ctrl_kind, ctrl_gains, diff_kind, diff_params,
                 diff_state, noise, adc, adc_bits, delay, rec):
     """Run the closed loop over ``ref.shape[0]`` ticks.
