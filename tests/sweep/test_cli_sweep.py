@@ -1,6 +1,7 @@
 import tomllib
 
 import pandas as pd
+import pytest
 from click.testing import CliRunner
 
 from ehservo.cli import main
@@ -101,3 +102,25 @@ def test_ctrl_c_leaves_complete_files_and_says_how_to_resume(tmp_path):
     assert r.exit_code == 0, r.output
     df = pd.read_parquet(out / "runs")
     assert sorted(df["run"]) == list(range(80))
+
+
+@pytest.mark.parametrize("kind", ["fifo", "file", "dangling"])
+def test_out_that_is_not_a_folder_exit_2_names_the_flag_and_is_untouched(tmp_path, kind):
+    import os
+
+    spec = tmp_path / "s.toml"
+    spec.write_text(SPEC)
+    out = tmp_path / "out"
+    if kind == "fifo":
+        os.mkfifo(out)
+    elif kind == "file":
+        out.write_text("keep me")
+    else:
+        out.symlink_to(tmp_path / "missing" / "dir")
+    r = CliRunner().invoke(main, ["sweep", str(spec), "--out", str(out)])
+    assert r.exit_code == 2 and "Traceback" not in r.output, r.output
+    assert "--out: " in r.output
+    assert ("dangling symlink" if kind == "dangling" else "not a folder") in r.output
+    if kind == "file":
+        assert out.read_text() == "keep me"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "s.toml"]

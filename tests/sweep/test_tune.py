@@ -61,3 +61,21 @@ def test_tune_command_bad_spec_exit_2(tmp_path):
     spec.write_text('[sweep]\nruns = 2\n[tune]\ntrials = 2\nc1 = [10]\n')
     r = CliRunner().invoke(main, ["tune", str(spec), "--out", str(tmp_path / "o")])
     assert r.exit_code == 2 and "[tune] c1: bounds" in r.output and "Traceback" not in r.output
+
+
+def test_tune_refuses_an_out_that_is_not_a_folder_before_any_trial(tmp_path):
+    import os
+
+    from ehservo.io.atomic import OutputPathError
+
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    with pytest.raises(OutputPathError, match="not a folder"):
+        tune(DOC, out=fifo, scheduler="tcp://127.0.0.1:1")  # no cluster is reached
+    spec = tmp_path / "t.toml"
+    spec.write_text('[sweep]\nruns = 2\n[tune]\ntrials = 2\nc1 = [10, 400]\n')
+    dangling = tmp_path / "dangling"
+    dangling.symlink_to(tmp_path / "missing" / "dir")
+    r = CliRunner().invoke(main, ["tune", str(spec), "--out", str(dangling)])
+    assert r.exit_code == 2 and "--out: " in r.output and "dangling symlink" in r.output
+    assert "Traceback" not in r.output and dangling.is_symlink() and fifo.exists()

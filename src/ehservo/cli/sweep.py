@@ -82,6 +82,7 @@ def sweep(spec_path, out_dir, scheduler, workers, force):
     ok / diverged / error and the error text) in a Parquet dataset under --out; then a
     summary table (median, 5th and 95th percentile per combination) and figures.
     """
+    from ..io.atomic import OutputPathError
     from ..sweep import SpecError, SweepExistsError, load_results, load_spec, run_sweep
     from ..sweep.summary import write_summary
 
@@ -107,7 +108,7 @@ def sweep(spec_path, out_dir, scheduler, workers, force):
 
             df = run_sweep(spec, out=out_dir, scheduler=scheduler, workers=workers,
                            force=force, progress=cb)
-    except SweepExistsError as exc:
+    except (SweepExistsError, OutputPathError) as exc:
         raise InputError(f"--out: {exc}") from None
     except SpecError as exc:
         raise InputError(str(exc)) from None
@@ -144,12 +145,16 @@ def tune(spec_path, out_dir, scheduler, workers):
     tracking error plus tv_weight times the 95th percentile of the input's total
     variation; a trial with any diverged run is ruled out. Optimiser: Optuna (TPE).
     """
+    from ..io.atomic import OutputPathError
     from ..sweep import SpecError
+    from ..sweep.engine import check_out_dir
     from ..sweep.tune import TuneSpec
     from ..sweep.tune import tune as run_tune
 
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError(f"--out {out_dir}: exists and is not a folder")
+    try:
+        check_out_dir(out_dir)
+    except OutputPathError as exc:
+        raise InputError(f"--out: {exc}") from None
     try:
         ts = TuneSpec(read_toml(spec_path), str(spec_path))
     except SignalFileError as exc:

@@ -19,10 +19,11 @@ import time
 import traceback
 from pathlib import Path
 
-from ..io.atomic import atomic_file, write_text_atomic
+from ..io.atomic import OutputPathError, atomic_file, write_text_atomic
 from .spec import SpecError, SweepSpec, load_spec
 
-__all__ = ["SweepExistsError", "ROW_STATUS", "load_results", "run_batch", "run_sweep"]
+__all__ = ["SweepExistsError", "ROW_STATUS", "check_out_dir", "load_results", "run_batch",
+           "run_sweep"]
 
 ROW_STATUS = ("ok", "diverged", "error")
 _META_SPEC = b"ehservo.spec"
@@ -193,11 +194,39 @@ def _same_spec(stored, spec: SweepSpec) -> bool:
         return False
 
 
+def check_out_dir(out) -> Path:
+    """Check that ``out`` can be a results folder (of a sweep or a tuning) and return it.
+
+    A sweep writes into the folder (it is not replaced), so the current folder is allowed,
+    unlike :func:`ehservo.io.atomic.check_output_dir`.
+
+    Parameters
+    ----------
+    out : str or Path
+        The folder; missing is fine (it is created).
+
+    Returns
+    -------
+    Path
+        ``out`` as a Path.
+
+    Raises
+    ------
+    OutputPathError
+        ``out`` exists and is not a folder (a file, a FIFO, ...), or is a dangling symlink.
+    """
+    out = Path(out)
+    if out.is_symlink() and not out.exists():
+        raise OutputPathError(f"{out}: dangling symlink; not following it")
+    if out.exists() and not out.is_dir():
+        raise OutputPathError(f"{out}: exists and is not a folder")
+    return out
+
+
 def _prepare_dir(spec: SweepSpec, out: Path, force: bool):
     runs_dir = out / "runs"
     spec_file = out / "spec.json"
-    if out.exists() and not out.is_dir():
-        raise SpecError(f"{out}: exists and is not a folder")
+    check_out_dir(out)
     if spec_file.exists():
         try:
             stored = json.loads(spec_file.read_text())
@@ -307,6 +336,8 @@ def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batc
         cannot be reached.
     SweepExistsError
         When ``out`` holds the results of a different spec and ``force`` is false.
+    OutputPathError
+        When ``out`` exists and is not a folder, or is a dangling symlink.
     """
     spec = load_spec(spec)
     if workers is not None and not (isinstance(workers, int) and workers >= 1):

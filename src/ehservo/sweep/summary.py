@@ -135,7 +135,10 @@ def write_figures(df, folder) -> list:
                         label=_label(keys, gkey))
         ax.set_xlabel(f"{m.removesuffix('_m')} [mm]")
         ax.set_ylabel("runs")
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:  # no finished run: an empty figure, no legend
+            ax.legend(fontsize=7)
+        else:
+            ax.set_title("no run finished with a finite value")
         ax.grid(alpha=0.3)
         _save(fig, folder / f"hist_{m}.png", written)
     drawn = [c for c in df.columns if "." in c and c not in keys

@@ -36,7 +36,7 @@ import numpy as np
 
 from ..io import SignalFileError, read_toml
 from ..io.atomic import atomic_file
-from .engine import _batches, run_batch
+from .engine import _batches, check_out_dir, run_batch
 from .spec import SpecError, SweepSpec
 
 __all__ = ["TuneSpec", "robust_cost", "tune"]
@@ -219,6 +219,8 @@ def tune(spec, out=None, scheduler=None, workers=None, *, progress=None) -> dict
         For a bad spec, naming the key.
     RuntimeError
         When every trial diverged or failed.
+    OutputPathError
+        When ``out`` exists and is not a folder, or is a dangling symlink (before any trial).
     """
     import optuna
     import pandas as pd
@@ -236,6 +238,8 @@ def tune(spec, out=None, scheduler=None, workers=None, *, progress=None) -> dict
         ts = spec
     else:
         ts = TuneSpec(spec)
+    if out is not None:
+        check_out_dir(out)  # before the trials, not after them
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     sampler = optuna.samplers.TPESampler(seed=ts.base.seed, n_startup_trials=min(
         10, max(1, ts.trials // 3)))
