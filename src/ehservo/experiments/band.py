@@ -134,9 +134,8 @@ def verdict_lines(b: dict) -> list:
     out = [f"the paper's numbers against the 5th-95th percentile of {b['runs']} runs over "
            "the bench's uncertainty:"]
     for r in b["bands"]:
-        band, verdict = band_cells(r)
-        out.append(f"  {r['label']:44s} paper {_fmt_len(r['paper']):>9s}   band "
-                   f"{band.split(' (')[0] if verdict != 'n/a' else band}   "
+        band, verdict = band_cells(r, median=False)
+        out.append(f"  {r['label']:44s} paper {_fmt_len(r['paper']):>9s}   band {band}   "
                    + {"yes": "inside", "no": "OUTSIDE"}.get(verdict, "n/a"))
     if not b["null_bias"]:
         out.append("  (valve null bias not in the band: BenchParams has no null_bias)")

@@ -77,13 +77,15 @@ def _fmt_len(v):
     return f"{v * 1e6:.0f} um" if abs(v) < 1e-4 else f"{v * 1e3:.3f} mm"
 
 
-def band_cells(r: dict) -> tuple:
+def band_cells(r: dict, *, median: bool = True) -> tuple:
     """(band, verdict) texts of one band entry of :func:`ehservo.experiments.band.run_bands`:
-    ``"p5 - p95 (median)"`` and ``"yes"``/``"no"``, or ``"n/a"`` for both when no run
-    finished with a finite value (the band is then undefined, not outside)."""
+    ``"p5 - p95 (median)"`` (without the median if ``median`` is false) and
+    ``"yes"``/``"no"``, or ``"n/a"`` for both when no run finished with a finite value (the
+    band is then undefined, not outside)."""
     if not (r["n_ok"] and all(math.isfinite(r[k]) for k in ("p5", "median", "p95"))):
         return f"n/a (no finished run of {r['n_ok'] + r['n_bad']})", "n/a"
-    return (f"{_fmt_len(r['p5'])} - {_fmt_len(r['p95'])} ({_fmt_len(r['median'])})",
+    band = f"{_fmt_len(r['p5'])} - {_fmt_len(r['p95'])}"
+    return (f"{band} ({_fmt_len(r['median'])})" if median else band,
             "yes" if r["inside"] else "no")
 
 

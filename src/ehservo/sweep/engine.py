@@ -20,7 +20,7 @@ import traceback
 from pathlib import Path
 
 from ..io.atomic import OutputPathError, atomic_file, write_text_atomic
-from .spec import SpecError, SweepSpec, load_spec
+from .spec import SpecError, SweepSpec, _check_batch, load_spec
 
 __all__ = ["SweepExistsError", "ROW_STATUS", "check_out_dir", "load_results", "run_batch",
            "run_sweep"]
@@ -342,9 +342,7 @@ def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batc
     spec = load_spec(spec)
     if workers is not None and not (isinstance(workers, int) and workers >= 1):
         raise SpecError(f"workers must be an integer >= 1, got {workers!r}")
-    if batch is not None and not (isinstance(batch, int) and not isinstance(batch, bool)
-                                  and batch >= 1):
-        raise SpecError(f"batch: runs per task, an integer >= 1, got {batch!r}")
+    batch = _check_batch(batch, "batch")
     batch = batch if batch is not None else spec.batch
     out = Path(out) if out is not None else None
     all_idx = list(range(spec.n_runs))

@@ -71,6 +71,18 @@ def _is_num(v):
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def _is_int(v, minimum):
+    """Whether ``v`` is an integer (not a bool) >= ``minimum``."""
+    return isinstance(v, int) and not isinstance(v, bool) and v >= minimum
+
+
+def _check_batch(batch, where):
+    """``batch`` (runs per Dask task: None or an integer >= 1), else SpecError at ``where``."""
+    if batch is not None and not _is_int(batch, 1):
+        raise SpecError(f"{where}: runs per task, an integer >= 1, got {batch!r}")
+    return batch
+
+
 def _check_form(where, val):
     """Validate one value: a constant or a one-key dict of :data:`FORMS`; returns it."""
     if not isinstance(val, dict):
@@ -167,17 +179,12 @@ class SweepSpec:
                 raise SpecError(f"{source}: [sweep] {k}: unknown key{_hint(k, _SWEEP_KEYS)}; "
                                 f"allowed: {sorted(_SWEEP_KEYS)}")
         self.runs = sw.get("runs", 100)
-        if not (isinstance(self.runs, int) and not isinstance(self.runs, bool)
-                and self.runs >= 1):
+        if not _is_int(self.runs, 1):
             raise SpecError(f"{source}: [sweep] runs: must be an integer >= 1, got {self.runs!r}")
         self.seed = sw.get("seed", 0)
-        if not (isinstance(self.seed, int) and not isinstance(self.seed, bool)
-                and self.seed >= 0):
+        if not _is_int(self.seed, 0):
             raise SpecError(f"{source}: [sweep] seed: must be an integer >= 0, got {self.seed!r}")
-        self.batch = sw.get("batch")
-        if self.batch is not None and not (isinstance(self.batch, int) and self.batch >= 1):
-            raise SpecError(f"{source}: [sweep] batch: runs per task, an integer >= 1, "
-                            f"got {self.batch!r}")
+        self.batch = _check_batch(sw.get("batch"), f"{source}: [sweep] batch")
         # defaults written in, so that a spec that spells one out is the same spec
         sw["runs"], sw["seed"] = self.runs, self.seed
         sw.setdefault("duration", None)
