@@ -117,8 +117,11 @@ def test_bank_tables_are_the_objects(exported):
     nt = int(d._params[10])
     assert f"#define M4 {d.m4}\n" in c and f"#define M5 {d.m5}\n" in c
     assert f"#define NT {nt}\n" in c
-    layout = dict(res.layout["params"])
-    assert layout["T4"] == f"real[{4 * nt}]" and layout["K5"] == f"real[{5 * d.m5}]"
+    tables = dict(res.layout["tables"])
+    assert tables["bank_T4"] == f"real[{4 * nt}]" and tables["bank_K5"] == f"real[{5 * d.m5}]"
+    # the bank is const data that step() reads in place, not a copy in the state (RAM)
+    assert f"static const ehservo_auto_real bank_T4[{4 * nt}] = {{" in c
+    assert not {"T4", "K4", "s_rel"} & {n for n, _ in res.layout["params"]}
     assert ".tau_ll = 1.0," in h and ".guard_run = 3," in h
 
 
@@ -150,8 +153,10 @@ def test_step_reset_init_through_ctypes(built):
         setattr(cd.p, field, bad)
         assert word in cd.check() and cd.init() == -1
         setattr(cd.p, field, good)
-    cd.p.s_rel[3] = 0.0
-    assert "s_rel" in cd.check()
+    # the state holds the filters (4 + 5 numbers each), their scores and runs, 30 scalars,
+    # no table (the tables are const data)
+    bank = make()
+    assert cd.sizeof_state <= 8 * (6 * bank.m4 + 7 * bank.m5 + 30)
     ctypes.c_double.from_buffer(cd.params).value = -1.0  # dt, the first member
     assert "dt" in cd.check() and cd.init() == -1
 

@@ -91,7 +91,11 @@ def test_gain_tables_are_the_objects(exported):
     d = make()
     h = (res.out / "ehservo_kalman.h").read_text()
     assert f".n_diffuse = {d.n_diffuse}," in h
-    assert dict(res.layout["params"])["K_diffuse"] == f"real[{4 * d.n_diffuse}]"
+    assert dict(res.layout["tables"])["gain_K_diffuse"] == f"real[{4 * d.n_diffuse}]"
+    c = (res.out / "ehservo_kalman.c").read_text()
+    rows = d._params[3 + 16 + 4:]  # n, nd, nout, F (4 x 4), K_ss (4), then the table
+    assert "static const ehservo_kalman_real gain_K_diffuse[" in c
+    assert "    " + ", ".join(repr(float(g)) for g in rows[:4]) + "," in c
     assert ".K_ss = { " + ", ".join(repr(float(g)) for g in d.steady_gain) + " }" in h
     assert f"q = {d.q!r}" in h and f"r = {d.r!r}" in h
 

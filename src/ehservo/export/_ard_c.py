@@ -65,7 +65,7 @@ _ARD_CHECKS = r"""    ehservo_ard_real k;
     if (!(isfinite(p->warmup_factor) && p->warmup_factor >= RL(1.0))) {
         return "warmup_factor must be >= 1";
     }
-    if (!(isfinite(p->n_run) && floor(p->n_run) == p->n_run && p->n_run >= RL(2.0))) {
+    if (!(isfinite(p->n_run) && FLOOR(p->n_run) == p->n_run && p->n_run >= RL(2.0))) {
         return "n_run must be an integer >= 2";
     }
     if (p->L_max != RL(0.0) && p->L_min > p->L_max) {
@@ -327,5 +327,7 @@ def ard_module(d: ARD, precision, meta):
            "Mirrors ehservo.differentiators.ARD (ard.py) operation by operation.")
     c1 = 1.5 * math.sqrt(2.0)  # ard._C1, as Python computes it
     helpers = _ARD_HELPERS.replace("C1_LITERAL", repr(c1))
+    # floorf in float: no promotion to double (no double helpers on a single-precision FPU)
+    helpers = f"#define FLOOR {'floorf' if precision == 'float' else 'floor'}\n" + helpers
     return assemble("ard", doc, 3, params, _ARD_CONSTS, _ARD_VARS, _ARD_CHECKS, _ARD_DERIVE,
                      helpers, _ARD_STEP, precision, meta)

@@ -4,8 +4,10 @@
 The bank (steady gains and innovation ratios of every filter, the start-up least-squares
 gain tables of orders 4 and 5 and the sample at which each filter leaves them) depends on
 dt and the bank settings through the discrete Riccati equation: it is precomputed in Python
-exactly as :class:`ehservo.differentiators.AutoKalman` computes it and baked into the params
-initialiser as const arrays (checked bit for bit against the object's numbers). The run-time
+exactly as :class:`ehservo.differentiators.AutoKalman` computes it and baked into file-scope
+``static const`` tables (checked bit for bit against the object's numbers) that the step
+reads in place: on a microcontroller they stay in flash and the state (RAM) holds only the
+filters' estimates and scores, about 1.3 KB in float for the default bank. The run-time
 settings (``tau_ll``, ``tau_r``, ``guard_sigmas``, ``guard_run``, ``warmup``, ``reset_gap``,
 ``reset_to``, ``blend``) are params fields read by name from ``AutoKalman.params``; the C
 ``init()`` derives the forgetting factors from them as the constructor does.
@@ -18,6 +20,7 @@ import numpy as np
 from ..differentiators.auto import AutoKalman
 from ..differentiators.kalman import diffuse_gains, steady_state
 from ._common import CField, literal
+from ._const import const_array, table_layout
 from ._diff_base import assemble
 
 __all__ = ["auto_tables", "auto_module"]
@@ -155,16 +158,16 @@ void NAME_step(NAME_state *s, NAME_real y, NAME_real out[NOUT])
     /* order-4 filters (gains: start-up table row kidx until sample sw[i], then steady) */
     for (i = 0; i < M4; ++i) {
         NAME_real g0, g1, g2, g3, a0, a1, a2, a3, p0, p1, p2, e, z;
-        if (tab && (NAME_real)kidx < p->sw[i]) {
-            g0 = p->T4[kidx * 4 + 0];
-            g1 = p->T4[kidx * 4 + 1];
-            g2 = p->T4[kidx * 4 + 2];
-            g3 = p->T4[kidx * 4 + 3];
+        if (tab && (NAME_real)kidx < bank_sw[i]) {
+            g0 = bank_T4[kidx * 4 + 0];
+            g1 = bank_T4[kidx * 4 + 1];
+            g2 = bank_T4[kidx * 4 + 2];
+            g3 = bank_T4[kidx * 4 + 3];
         } else {
-            g0 = p->K4[0 * M4 + i];
-            g1 = p->K4[1 * M4 + i];
-            g2 = p->K4[2 * M4 + i];
-            g3 = p->K4[3 * M4 + i];
+            g0 = bank_K4[0 * M4 + i];
+            g1 = bank_K4[1 * M4 + i];
+            g2 = bank_K4[2 * M4 + i];
+            g3 = bank_K4[3 * M4 + i];
         }
         a0 = X4[0 * M4 + i];
         a1 = X4[1 * M4 + i];
@@ -174,7 +177,7 @@ void NAME_step(NAME_state *s, NAME_real y, NAME_real out[NOUT])
         p1 = a1 + c->d1 * a2 + c->d2 * a3;
         p2 = a2 + c->d1 * a3;
         e = y - p0;
-        z = e * e * wr / p->s_rel[i];
+        z = e * e * wr / bank_s_rel[i];
         if (z <= c->guard2) {
             RUN[i] = RL(0.0);
         } else if (guarding && RUN[i] < (NAME_real)p->guard_run) {
@@ -188,7 +191,7 @@ void NAME_step(NAME_state *s, NAME_real y, NAME_real out[NOUT])
         X4[2 * M4 + i] = p2 + g2 * e;
         X4[3 * M4 + i] = a3 + g3 * e;
         if (guarding) {
-            const NAME_real cc = (z < c->zmax ? z : c->zmax) + p->log_s[i];
+            const NAME_real cc = (z < c->zmax ? z : c->zmax) + bank_log_s[i];
             LL[i] = c->lam_ll * LL[i] - (RL(1.0) - c->lam_ll) * cc;
         }
     }
@@ -196,18 +199,18 @@ void NAME_step(NAME_state *s, NAME_real y, NAME_real out[NOUT])
     for (i = 0; i < M5; ++i) {
         const int k = M4 + i;
         NAME_real g0, g1, g2, g3, g4, a0, a1, a2, a3, a4, p0, p1, p2, p3, e, z;
-        if (tab && (NAME_real)kidx < p->sw[k]) {
-            g0 = p->T5[kidx * 5 + 0];
-            g1 = p->T5[kidx * 5 + 1];
-            g2 = p->T5[kidx * 5 + 2];
-            g3 = p->T5[kidx * 5 + 3];
-            g4 = p->T5[kidx * 5 + 4];
+        if (tab && (NAME_real)kidx < bank_sw[k]) {
+            g0 = bank_T5[kidx * 5 + 0];
+            g1 = bank_T5[kidx * 5 + 1];
+            g2 = bank_T5[kidx * 5 + 2];
+            g3 = bank_T5[kidx * 5 + 3];
+            g4 = bank_T5[kidx * 5 + 4];
         } else {
-            g0 = p->K5[0 * M5 + i];
-            g1 = p->K5[1 * M5 + i];
-            g2 = p->K5[2 * M5 + i];
-            g3 = p->K5[3 * M5 + i];
-            g4 = p->K5[4 * M5 + i];
+            g0 = bank_K5[0 * M5 + i];
+            g1 = bank_K5[1 * M5 + i];
+            g2 = bank_K5[2 * M5 + i];
+            g3 = bank_K5[3 * M5 + i];
+            g4 = bank_K5[4 * M5 + i];
         }
         a0 = X5[0 * M5 + i];
         a1 = X5[1 * M5 + i];
@@ -219,7 +222,7 @@ void NAME_step(NAME_state *s, NAME_real y, NAME_real out[NOUT])
         p2 = a2 + c->d1 * a3 + c->d2 * a4;
         p3 = a3 + c->d1 * a4;
         e = y - p0;
-        z = e * e * wr / p->s_rel[k];
+        z = e * e * wr / bank_s_rel[k];
         if (z <= c->guard2) {
             RUN[k] = RL(0.0);
         } else if (guarding && RUN[k] < (NAME_real)p->guard_run) {
@@ -233,7 +236,7 @@ void NAME_step(NAME_state *s, NAME_real y, NAME_real out[NOUT])
         X5[3 * M5 + i] = p3 + g3 * e;
         X5[4 * M5 + i] = a4 + g4 * e;
         if (guarding) {
-            const NAME_real cc = (z < c->zmax ? z : c->zmax) + p->log_s[k];
+            const NAME_real cc = (z < c->zmax ? z : c->zmax) + bank_log_s[k];
             LL[k] = c->lam_ll * LL[k] - (RL(1.0) - c->lam_ll) * cc;
         }
     }
@@ -320,78 +323,51 @@ def auto_module(d: AutoKalman, precision, meta):
     params = [CField("dt", d.dt, "sampling period [s] the bank below was computed for, > 0")]
     for name, (kind, comment) in _SETTINGS.items():
         params.append(CField(name, getattr(d.params, name), comment, kind))
-    params += [
-        CField("K4", tuple(t["K4"].ravel()), f"steady gains of the {m4} order-4 filters, "
-               "row-major (4 x M4), row j in [1/s^j]", f"real[{4 * m4}]"),
-        CField("K5", tuple(t["K5"].ravel()), f"steady gains of the {m5} order-5 filters, "
-               "row-major (5 x M5), row j in [1/s^j]", f"real[{5 * m5}]"),
-        CField("s_rel", tuple(t["s_rel"]), "steady innovation variance / r of each filter "
-               "(order 4 first), > 0", f"real[{m}]"),
-        CField("log_s", tuple(t["log_s"]), "ln(s_rel)", f"real[{m}]"),
-        CField("sw", tuple(t["sw"]), "sample index at which each filter leaves the start-up "
-               "table for its steady gain [samples]", f"real[{m}]"),
-        CField("T4", tuple(t["T4"].ravel()), "start-up (growing-memory least-squares) gains "
-               "of order 4, row-major (NT x 4) [1/s^j]", f"real[{4 * nt}]"),
-        CField("T5", tuple(t["T5"].ravel()), "start-up gains of order 5, row-major (NT x 5) "
-               "[1/s^j]", f"real[{5 * nt}]"),
+    # the bank: const tables (flash on a microcontroller) that step() reads in place
+    tables = [
+        ("bank_K4", t["K4"].ravel(), f"steady gains of the {m4} order-4 filters, row-major "
+         "(4 x M4), row j in [1/s^j]"),
+        ("bank_K5", t["K5"].ravel(), f"steady gains of the {m5} order-5 filters, row-major "
+         "(5 x M5), row j in [1/s^j]"),
+        ("bank_s_rel", t["s_rel"], "steady innovation variance / r of each filter (order 4 "
+         "first), > 0"),
+        ("bank_log_s", t["log_s"], "ln(s_rel)"),
+        ("bank_sw", t["sw"], "sample index at which each filter leaves the start-up table "
+         "for its steady gain [samples]"),
+        ("bank_T4", t["T4"].ravel(), "start-up (growing-memory least-squares) gains of order "
+         "4, row-major (NT x 4) [1/s^j]"),
+        ("bank_T5", t["T5"].ravel(), "start-up gains of order 5, row-major (NT x 5) [1/s^j]"),
     ]
-    checks = f"""    int i;
-    if (!(isfinite(p->dt) && p->dt > RL(0.0))) {{
+    checks = """    if (!(isfinite(p->dt) && p->dt > RL(0.0))) {
         return "dt must be a finite sampling period > 0 s";
-    }}
+    }
 #define EHS_POS(f) \\
-    if (!(isfinite(p->f) && p->f > RL(0.0))) {{ \\
+    if (!(isfinite(p->f) && p->f > RL(0.0))) { \\
         return #f " must be finite and > 0"; \\
-    }}
+    }
     EHS_POS(tau_ll) EHS_POS(tau_r) EHS_POS(guard_sigmas) EHS_POS(warmup)
 #undef EHS_POS
-    if (!(p->tau_ll > p->dt)) {{
+    if (!(p->tau_ll > p->dt)) {
         return "tau_ll must exceed dt";
-    }}
-    if (!(p->tau_r > p->dt)) {{
+    }
+    if (!(p->tau_r > p->dt)) {
         return "tau_r must exceed dt";
-    }}
-    if (!(p->warmup / p->dt <= RL(1e6))) {{
+    }
+    if (!(p->warmup / p->dt <= RL(1e6))) {
         return "warmup must be at most 1e6 samples (warmup / dt)";
-    }}
-    if (p->guard_run < 0) {{
+    }
+    if (p->guard_run < 0) {
         return "guard_run must be an integer >= 0";
-    }}
-    if (!(isfinite(p->reset_gap) && p->reset_gap >= RL(0.0))) {{
+    }
+    if (!(isfinite(p->reset_gap) && p->reset_gap >= RL(0.0))) {
         return "reset_gap must be finite and >= 0";
-    }}
-    if (!isfinite(p->reset_to)) {{
+    }
+    if (!isfinite(p->reset_to)) {
         return "reset_to must be finite";
-    }}
-    if (!(isfinite(p->blend) && p->blend >= RL(0.0))) {{
+    }
+    if (!(isfinite(p->blend) && p->blend >= RL(0.0))) {
         return "blend must be finite and >= 0";
-    }}
-    for (i = 0; i < {m}; ++i) {{
-        if (!(isfinite(p->s_rel[i]) && p->s_rel[i] > RL(0.0) && isfinite(p->log_s[i])
-              && isfinite(p->sw[i]))) {{
-            return "s_rel[i], log_s[i] and sw[i] must be finite, s_rel[i] > 0";
-        }}
-    }}
-    for (i = 0; i < {4 * m4}; ++i) {{
-        if (!isfinite(p->K4[i])) {{
-            return "K4[i] must be finite";
-        }}
-    }}
-    for (i = 0; i < {5 * m5}; ++i) {{
-        if (!isfinite(p->K5[i])) {{
-            return "K5[i] must be finite";
-        }}
-    }}
-    for (i = 0; i < {4 * nt}; ++i) {{
-        if (!isfinite(p->T4[i])) {{
-            return "T4[i] must be finite";
-        }}
-    }}
-    for (i = 0; i < {5 * nt}; ++i) {{
-        if (!isfinite(p->T5[i])) {{
-            return "T5[i] must be finite";
-        }}
-    }}"""
+    }"""
     # AutoKalman.__init__: exp(-dt / tau_ll), 1 - exp(-dt / tau_r), guard_sigmas**2,
     # ceil(warmup / dt), blend * 0.5 / (1 - exp(-dt / tau_ll)); auto_run: 4 guard2, d1..d4
     derive = f"""    s->c.lam_ll = EXP(-p->dt / p->tau_ll);
@@ -436,7 +412,8 @@ def auto_module(d: AutoKalman, precision, meta):
    1e-300 in double as in the Python kernel, 1e-37 in float, its smallest normal range) */
 #define R_FLOOR {floor}
 #define CEIL {"ceilf" if precision == "float" else "ceil"}
-"""
+
+""" + "\n".join(const_array(f"{st}_real", n, v, precision, c) for n, v, c in tables)
     p_ = d.params
     doc = (f"Tuning-free differentiator (ehservo method \"auto\"): a bank of {m4} order-4 and\n"
            f"{m5} order-5 steady-state Kalman filters (bandwidths {p_.bandwidth_min:g} to "
@@ -448,5 +425,7 @@ def auto_module(d: AutoKalman, precision, meta):
            "is\nexact for |x| <= 1e150 (it squares innovations); in float, keep |x| well "
            "below 1e15.\nMirrors ehservo.differentiators.AutoKalman (_kalman_kernels.auto_run) "
            "operation by\noperation.")
-    return assemble("auto", doc, 3, params, consts, vars_, checks, derive, helpers, step,
-                    precision, meta)
+    mod = assemble("auto", doc, 3, params, consts, vars_, checks, derive, helpers, step,
+                   precision, meta)
+    mod.layout["tables"] = table_layout(tables)
+    return mod

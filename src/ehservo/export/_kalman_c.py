@@ -5,9 +5,10 @@ The gains depend on q, r and dt through the discrete Riccati equation (scipy): t
 recomputed in C but precomputed in Python exactly as :class:`ehservo.differentiators.Kalman`
 computes them (:func:`~ehservo.differentiators.kalman.steady_state`,
 :func:`~ehservo.differentiators.kalman.diffuse_gains`, from the object's ``n_states`` and
-``rho``) and baked into the params initialiser as const arrays: the transition matrix F, the
-diffuse-start gain table and the steady-state gain. The exporter checks that they equal the
-object's own numbers bit for bit.
+``rho``) and baked into the generated code: the transition matrix F and the steady-state
+gain in the params initialiser, the diffuse-start gain table as a file-scope ``static const``
+table that the step reads in place (flash on a microcontroller, not copied into the state).
+The exporter checks that they equal the object's own numbers bit for bit.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 
 from ..differentiators.kalman import Kalman, diffuse_gains, steady_state, wiener_model
 from ._common import CField
+from ._const import const_array, table_layout
 from ._diff_base import assemble
 
 __all__ = ["kalman_gains", "kalman_module"]
@@ -80,7 +82,7 @@ _STEP = r"""void NAME_step(NAME_state *s, NAME_real x, NAME_real out[NOUT])
     }
     e = x - pr[0];
     /* gain: row k of the diffuse-start table, then the steady-state gain */
-    g = s->v.k < s->p.n_diffuse ? s->p.K_diffuse + s->v.k * NS : s->p.K_ss;
+    g = s->v.k < s->p.n_diffuse ? gain_K_diffuse + s->v.k * NS : s->p.K_ss;
     for (i = 0; i < NS; ++i) {
         z[i] = pr[i] + g[i] * e;
     }
@@ -103,20 +105,21 @@ def kalman_module(d: Kalman, precision, meta):
     rows = K_tab.ravel().tolist() + [0.0] * (n * (cap - nd))
     params = [
         CField("dt", d.dt, "sampling period [s] the gains below were computed for, > 0"),
-        CField("n_diffuse", nd, f"rows of K_diffuse used (0..{cap}) [samples]", "int"),
+        CField("n_diffuse", nd, f"rows of gain_K_diffuse used (0..{cap}) [samples]", "int"),
         CField("F", tuple(F_si.ravel()), "transition matrix, row-major, F_ij = dt^(j-i) / "
                "(j-i)! for j >= i [s^(j-i)]", f"real[{n * n}]"),
         CField("K_ss", tuple(K_ss), "steady-state gain, entry j in [1/s^j]", f"real[{n}]"),
-        CField("K_diffuse", tuple(rows), "gains of samples 0..n_diffuse-1 of the diffuse "
-               "start, row-major (n_diffuse x states) [1/s^j]", f"real[{n * cap}]"),
     ]
+    # the diffuse-start table: const data (flash on a microcontroller) read in place
+    tables = [("gain_K_diffuse", rows, "gains of samples 0..n_diffuse-1 of the diffuse start, "
+               "row-major (rows x states) [1/s^j]")]
     st = "ehservo_kalman"
     checks = f"""    int i;
     if (!(isfinite(p->dt) && p->dt > RL(0.0))) {{
         return "dt must be a finite sampling period > 0 s";
     }}
     if (p->n_diffuse < 0 || p->n_diffuse > {cap}) {{
-        return "n_diffuse must be in 0..{cap} (the rows of K_diffuse)";
+        return "n_diffuse must be in 0..{cap} (the rows of gain_K_diffuse)";
     }}
     for (i = 0; i < {n * n}; ++i) {{
         if (!isfinite(p->F[i])) {{
@@ -126,11 +129,6 @@ def kalman_module(d: Kalman, precision, meta):
     for (i = 0; i < {n}; ++i) {{
         if (!isfinite(p->K_ss[i])) {{
             return "K_ss[i] must be finite";
-        }}
-    }}
-    for (i = 0; i < {n} * p->n_diffuse; ++i) {{
-        if (!isfinite(p->K_diffuse[i])) {{
-            return "K_diffuse[i] must be finite";
         }}
     }}"""
     step = (_STEP.replace("NOUT", "EHSERVO_KALMAN_N_OUT").replace("NAME", st)
@@ -149,5 +147,8 @@ def kalman_module(d: Kalman, precision, meta):
            "r above: to change them, re-run the generator.\n"
            "Mirrors ehservo.differentiators.Kalman (_kalman_kernels.kalman_run) operation\n"
            "by operation.")
-    return assemble("kalman", doc, nout, params, consts, vars_, checks, "", "", step,
-                    precision, meta)
+    helpers = "\n".join(const_array(f"{st}_real", n_, v, precision, c) for n_, v, c in tables)
+    mod = assemble("kalman", doc, nout, params, consts, vars_, checks, "", helpers, step,
+                   precision, meta)
+    mod.layout["tables"] = table_layout(tables)
+    return mod
