@@ -346,6 +346,8 @@ static int is_output(unsigned vr)
     }}
 }}
 
+static void model_outputs_at_init(Model *m);
+
 static void model_defaults(Model *m)
 {{
 {starts}{zero_out}}}
