@@ -5,7 +5,10 @@ stdin -> stdout filter and a ``Makefile``; :func:`generate_c` returns the same t
 writing. The C mirrors the numba kernels' arithmetic operation by operation: compiled with
 ``-ffp-contract=off`` it reproduces the Python numbers (tests/export measure it).
 :func:`compile_c`, :class:`CDifferentiator` and :class:`CLaw` build the exported code with
-the system compiler and call it from Python through ctypes.
+the system compiler and call it from Python through ctypes. :func:`export_fmu` packs a
+differentiator, a law or the bench plant as an FMI 3.0 / 2.0 co-simulation unit (sources and
+a binary built at export time); :func:`cosimulate` runs a controller FMU against a plant FMU
+in FMPy with simulate()'s sensors.
 """
 
 from ._build import CDifferentiator, CLaw, CompileError, compile_c, find_compiler
@@ -17,6 +20,8 @@ from .api import (
     export_c,
     generate_c,
 )
+from .cosim import cosimulate
+from .fmu import FmuResult, export_fmu
 
 __all__ = [
     "EXPORT_CONTROLLERS",
@@ -26,8 +31,11 @@ __all__ = [
     "CLaw",
     "CompileError",
     "ExportResult",
+    "FmuResult",
     "compile_c",
+    "cosimulate",
     "export_c",
+    "export_fmu",
     "find_compiler",
     "generate_c",
 ]

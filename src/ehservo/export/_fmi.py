@@ -316,6 +316,7 @@ typedef struct {{
 
 static double *real_ref(Model *m, unsigned vr)
 {{
+    (void)m;
     switch (vr) {{
 {switch(reals, "double")}
     }}
@@ -323,6 +324,7 @@ static double *real_ref(Model *m, unsigned vr)
 
 static int *int_ref(Model *m, unsigned vr)
 {{
+    (void)m;
     switch (vr) {{
 {switch(ints, "int")}
     }}
