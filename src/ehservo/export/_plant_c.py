@@ -20,20 +20,20 @@ __all__ = ["PLANT_UNITS", "plant_module"]
 
 #: BenchParams field -> (unit for the FMU, comment); a field missing here stops the export
 PLANT_UNITS = {
-    "M": ("kg", "moving mass"), "S": ("m2", "annular piston area"), "l": ("m", "stroke"),
-    "beta": ("Pa", "effective bulk modulus"), "V_D": ("m3", "dead volume per chamber"),
-    "R": ("m3/(s.Pa0.5)", "valve flow gain, per valve"),
+    "M": ("kg", "moving mass"), "S": ("m^2", "annular piston area"), "l": ("m", "stroke"),
+    "beta": ("Pa", "effective bulk modulus"), "V_D": ("m^3", "dead volume per chamber"),
+    "R": ("m^3 s^-1 Pa^-1/2", "valve flow gain, per valve"),
     "n_valves": ("", "identical valves in parallel"), "pP": ("Pa", "supply, absolute"),
     "pT": ("Pa", "tank, absolute"), "p_min": ("Pa", "cavitation floor, absolute"),
-    "p_reg": ("Pa", "sqrt regularisation"), "C_leak": ("m3/(s.Pa)", "leakage 1 -> 2"),
+    "p_reg": ("Pa", "sqrt regularisation"), "C_leak": ("m^3 s^-1 Pa^-1", "leakage 1 -> 2"),
     "F_C": ("N", "Coulomb friction"), "F_S": ("N", "static friction"),
     "v_s": ("m/s", "Stribeck velocity"), "v_tanh": ("m/s", "tanh smoothing velocity"),
-    "b": ("N.s/m", "viscous friction"), "g_y": ("m/s2", "gravity along +y"),
+    "b": ("N s/m", "viscous friction"), "g_y": ("m/s^2", "gravity along +y"),
     "omega_v": ("rad/s", "spool natural frequency"), "zeta_v": ("", "spool damping ratio"),
     "rate_v": ("1/s", "spool rate limit"), "k_stop": ("N/m", "end-stop stiffness"),
-    "c_stop": ("N.s/m", "end-stop damping"), "null_bias": ("", "valve null bias"),
+    "c_stop": ("N s/m", "end-stop damping"), "null_bias": ("", "valve null bias"),
     "hysteresis": ("", "input play, full width"),
-    "K_c0": ("m3/(s.Pa)", "valve-centre leakage per land"),
+    "K_c0": ("m^3 s^-1 Pa^-1", "valve-centre leakage per land"),
 }
 
 _CODE = r"""

@@ -55,12 +55,20 @@ class FmuSlave:
             self.fmu.setupExperiment(startTime=0.0)
             self.fmu.enterInitializationMode()
         types = {v.name: v.type for v in self.md.modelVariables}
-        for k, val in (start or {}).items():
-            if types[k] in ("Integer", "Int32"):
-                (self.fmu.setInt32 if self.v3 else self.fmu.setInteger)([self.vr[k]], [int(val)])
-            else:
-                self.set({k: val})
-        self.fmu.exitInitializationMode()
+        try:
+            for k, val in (start or {}).items():
+                if types[k] in ("Integer", "Int32"):
+                    setter = self.fmu.setInt32 if self.v3 else self.fmu.setInteger
+                    setter([self.vr[k]], [int(val)])
+                else:
+                    self.set({k: val})
+            self.fmu.exitInitializationMode()
+        except Exception:
+            self.fmu.freeInstance()
+            import shutil
+
+            shutil.rmtree(self._dir, ignore_errors=True)
+            raise
 
     def set(self, values: dict) -> None:
         """Set real variables by name."""

@@ -49,11 +49,11 @@ __all__ = ["FmuResult", "export_fmu", "FMI_VERSIONS"]
 FMI_VERSIONS = (2, 3)
 
 #: units of the law's inputs (LAW_INPUTS order)
-_LAW_UNITS = {"y_d": "m", "v_d": "m/s", "a_d": "m/s2", "j_d": "m/s3", "y": "m",
-              "v_hat": "m/s", "a_hat": "m/s2", "p1": "Pa", "p2": "Pa", "pP": "Pa", "pT": "Pa"}
+_LAW_UNITS = {"y_d": "m", "v_d": "m/s", "a_d": "m/s^2", "j_d": "m/s^3", "y": "m",
+              "v_hat": "m/s", "a_hat": "m/s^2", "p1": "Pa", "p2": "Pa", "pP": "Pa", "pT": "Pa"}
 #: the order the FMU lists a law's inputs in (the issue's names)
 _LAW_FMU_ORDER = ("y_d", "v_d", "a_d", "j_d", "y", "p1", "p2", "pP", "pT", "v_hat", "a_hat")
-_DIFF_OUT = (("y_hat", "m"), ("v_hat", "m/s"), ("a_hat", "m/s2"))
+_DIFF_OUT = (("y_hat", "m"), ("v_hat", "m/s"), ("a_hat", "m/s^2"))
 
 
 @dataclass(frozen=True)
@@ -177,7 +177,7 @@ def _plant_spec(plant: BenchParams, y0: float, n_sub: int, meta):
               FmuVar("plant.n_sub", "int", "parameter", "m->n_sub", int(n_sub), "",
                      "minimum RK4 sub-steps per communication step")]
     io = [FmuVar("u", "real", "input", "m->in_u", 0.0, "", "valve input, normalised")]
-    outs = [("y", "m", "position"), ("v", "m/s", "velocity"), ("a", "m/s2", "acceleration"),
+    outs = [("y", "m", "position"), ("v", "m/s", "velocity"), ("a", "m/s^2", "acceleration"),
             ("p1", "Pa", "chamber-1 pressure, absolute"),
             ("p2", "Pa", "chamber-2 pressure, absolute")]
     io += [FmuVar(n, "real", "output", f"m->out[{i}]", None, u, d, "continuous")
