@@ -21,6 +21,7 @@ nav:
       - Closed loop: tutorials/closed-loop.md
       - Sweeps: tutorials/sweeps.md
       - Export to C: tutorials/export-c.md
+      - Export an FMU: tutorials/export-fmu.md
   - On a microcontroller: microcontroller.md
   - The paper, corrected: paper-corrected.md
   - API reference:
