@@ -135,7 +135,8 @@ def test_simulate_fmu_reproduces_differentiate(name, fmus):
 
 @pytest.mark.parametrize("law", sorted(LAWS))
 def test_simulate_fmu_reproduces_the_law(law, fmus):
-    X = np.vstack([loop_states(), random_states(20_000)])
+    """Closed-loop states (3 s) then 1e5 random states: the law's u exactly."""
+    X = np.vstack([loop_states(), random_states(100_000)])
     res = fmus("law", law, 3)
     got = _simulate(res.path, {k: X[:, i] for i, k in enumerate(LAW_INPUTS)}, len(X),
                     ["u"])[:, 0]
