@@ -283,3 +283,22 @@ def test_cli_existing_fmu_needs_force(tmp_path):
     res = _run(["--method", "central", "--out", str(tmp_path)])
     assert res.exit_code == 2 and "--force" in res.output
     assert _run(["--method", "central", "--force", "--out", str(tmp_path)]).exit_code == 0
+
+
+def test_parameters_reach_the_algorithm(fmus):
+    """A start value given to FMPy changes the law as the same option changes the Python
+    object (the parameters are wired, not decoration)."""
+    X = random_states(5_000, seed=9)
+    res = fmus("law", "backstepping", 3)
+    t = np.arange(len(X)) * DT
+    inp = np.zeros(len(X), dtype=[("time", float)] + [(k, float) for k in LAW_INPUTS])
+    inp["time"] = t
+    for i, k in enumerate(LAW_INPUTS):
+        inp[k] = X[:, i]
+    out = fmpy.simulate_fmu(str(res.path), stop_time=(len(X) - 1) * DT, step_size=DT,
+                            output_interval=DT, input=inp, output=["u"],
+                            start_values={"backstepping.c1": 80.0, "backstepping.beta": 1.1e9})
+    law = get_controller("backstepping").build(design_params().replace(beta=1.1e9), c1=80.0)
+    ref = python_u(law, X)
+    assert np.array_equal(out["u"][1:], ref[:-1])
+    assert not np.array_equal(ref, python_u(Backstepping(), X))
