@@ -129,7 +129,7 @@ def test_local_cluster_workers_without_trim_and_profiler(monkeypatch, parent, wo
     # Dask's own trim value (which an earlier nanny leaves in this process's environment)
     # is left out; another value is the user's and is kept
     monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", parent)
-    client, cluster = connect(workers=1)
+    client, cluster = connect("processes", workers=1)
     try:
         (got,) = client.run(_worker_settings).values()
     finally:

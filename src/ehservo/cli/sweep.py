@@ -1,4 +1,5 @@
-"""``ehservo sweep`` and ``ehservo tune``: Monte Carlo sweeps and robust gain tuning on Dask."""
+"""``ehservo sweep`` and ``ehservo tune``: Monte Carlo sweeps and robust gain tuning (the
+``ehservo[sweep]`` extra: pandas, pyarrow, Dask, Optuna)."""
 
 from __future__ import annotations
 
@@ -12,8 +13,25 @@ from ._common import InputError, console
 
 __all__ = ["sweep", "tune"]
 
-_SCHED_HELP = ("Address of a running Dask scheduler (tcp://host:port); default: a local "
-               "cluster of worker processes on this machine.")
+_SCHED_HELP = ("Address of a running Dask scheduler (tcp://host:port), or 'processes' for a "
+               "local Dask cluster of worker processes; default: threads of this process.")
+
+#: the modules of the ``sweep`` extra each command needs (import name -> PyPI name)
+_NEEDS = {"sweep": {"pandas": "pandas", "pyarrow": "pyarrow", "distributed": "distributed"},
+          "tune": {"pandas": "pandas", "pyarrow": "pyarrow", "distributed": "distributed",
+                   "optuna": "optuna"}}
+
+
+def require_sweep_extra(command: str):
+    """Exit 2 naming the ``ehservo[sweep]`` extra when a package of it is not installed."""
+    import importlib.util
+
+    missing = [pypi for mod, pypi in _NEEDS[command].items()
+               if importlib.util.find_spec(mod) is None]
+    if missing:
+        raise InputError(f"ehservo {command} needs the sweep extra (missing: "
+                         f"{', '.join(missing)}); install it with: "
+                         'pip install "ehservo[sweep]"')
 
 
 def _progress(con, total, what="runs"):
@@ -72,7 +90,8 @@ def print_summary(con, tab):
                    "spec.json, summary.csv, figures/. Rerun to resume.")
 @click.option("--scheduler", default=None, help=_SCHED_HELP)
 @click.option("--workers", type=click.IntRange(min=1), default=None,
-              help="Worker processes of the local cluster (default: the CPU count).")
+              help="Threads, or worker processes with --scheduler processes (default: the "
+                   "CPU count).")
 @click.option("--force", is_flag=True,
               help="Replace the results of a different spec found in --out.")
 def sweep(spec_path, out_dir, scheduler, workers, force):
@@ -82,6 +101,7 @@ def sweep(spec_path, out_dir, scheduler, workers, force):
     ok / diverged / error and the error text) in a Parquet dataset under --out; then a
     summary table (median, 5th and 95th percentile per combination) and figures.
     """
+    require_sweep_extra("sweep")
     from ..io.atomic import OutputPathError
     from ..sweep import SpecError, SweepExistsError, load_results, load_spec, run_sweep
     from ..sweep.summary import write_summary
@@ -136,7 +156,8 @@ def sweep(spec_path, out_dir, scheduler, workers, force):
                    "tune_cost.png.")
 @click.option("--scheduler", default=None, help=_SCHED_HELP)
 @click.option("--workers", type=click.IntRange(min=1), default=None,
-              help="Worker processes of the local cluster (default: the CPU count).")
+              help="Threads, or worker processes with --scheduler processes (default: the "
+                   "CPU count).")
 def tune(spec_path, out_dir, scheduler, workers):
     """Tune controller gains for a robust cost over the uncertainty of SPEC.toml.
 
@@ -145,6 +166,7 @@ def tune(spec_path, out_dir, scheduler, workers):
     tracking error plus tv_weight times the 95th percentile of the input's total
     variation; a trial with any diverged run is ruled out. Optimiser: Optuna (TPE).
     """
+    require_sweep_extra("tune")
     from ..io.atomic import OutputPathError
     from ..sweep import SpecError
     from ..sweep.engine import check_out_dir

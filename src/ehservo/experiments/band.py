@@ -1,6 +1,7 @@
 """The paper's numbers against a band: 5th-95th percentile over the bench's uncertainty.
 
-One Monte Carlo sweep per trajectory (:func:`ehservo.sweep.run_sweep`, Dask), both
+One Monte Carlo sweep per trajectory (threads of this process, or Dask with a
+``scheduler``: :func:`ehservo.sweep.run_sweep`), both
 controllers with the ARD, over these documented uncertainties of the simulated bench
 (the controller keeps its nominal design model, as on a real bench):
 
@@ -78,27 +79,32 @@ def run_bands(quick: bool = False, seed: int = 0, runs: int | None = None, sched
     ``inside`` (bool), ``n_ok`` and ``n_bad`` (diverged or failed runs, left out of the
     percentiles).
     """
-    from ..sweep import run_sweep
-    from ..sweep.engine import connect
-
     specs = band_specs(quick, seed, runs)
-    frames = {}
-    client, cluster = connect(scheduler, workers)  # one cluster for both sweeps
-    try:
+    rows = {}
+    if scheduler is None:  # threads of this process: no Dask, no pandas (a core install)
+        from ..sweep._local import run_rows
+
         for name, spec in specs.items():
-            frames[name] = run_sweep(spec, scheduler=client)
-    finally:
-        if cluster is not None or isinstance(scheduler, str):
-            client.close()
-        if cluster is not None:
-            cluster.close()
+            rows[name] = run_rows(spec, workers)
+    else:
+        from ..sweep import run_sweep
+        from ..sweep.engine import connect
+
+        client, cluster = connect(scheduler, workers)  # one cluster for both sweeps
+        try:
+            for name, spec in specs.items():
+                rows[name] = run_sweep(spec, scheduler=client).to_dict("records")
+        finally:
+            if cluster is not None or isinstance(scheduler, str):
+                client.close()
+            if cluster is not None:
+                cluster.close()
     bands = []
     for exp_id, metric, paper_value, label in COMPARISONS:
         traj, ctrl, _ = exp_id.split("-")
-        df = frames[traj]
-        g = df[df["controller"] == ctrl]
-        ok = g[g["status"] == "ok"]
-        x = ok[metric].to_numpy(dtype=float)
+        g = [r for r in rows[traj] if r["controller"] == ctrl]
+        ok = [r for r in g if r["status"] == "ok"]
+        x = np.array([r[metric] for r in ok], dtype=float)
         x = x[np.isfinite(x)]
         p5, p50, p95 = (float(v) for v in np.percentile(x, [5, 50, 95])) if x.size else (
             math.nan,) * 3

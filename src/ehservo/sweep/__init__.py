@@ -1,7 +1,8 @@
-"""Monte Carlo sweeps of the closed loop on Dask, and robust gain tuning.
+"""Monte Carlo sweeps of the closed loop (threads of this process, or Dask), and robust gain
+tuning.
 
 ``run_sweep(spec, out=None, scheduler=None, workers=None)`` runs every combination x draw of
-a spec (:mod:`ehservo.sweep.spec`) through a Dask cluster and returns one row per run;
+a spec (:mod:`ehservo.sweep.spec`) in threads or on a Dask cluster and returns one row per run;
 ``tune(spec, out)`` searches controller gains for a robust cost (:mod:`ehservo.sweep.tune`).
 """
 

@@ -1,7 +1,8 @@
-"""The sweep engine: runs batched into Dask tasks, one Parquet file per finished batch.
+"""The sweep engine: runs batched into tasks, one Parquet file per finished batch.
 
-``run_sweep(spec, out=DIR)`` starts a :class:`distributed.LocalCluster` of worker processes
-(or connects to ``scheduler="tcp://host:port"``), submits the runs that ``DIR/runs/`` does not
+``run_sweep(spec, out=DIR)`` runs in threads of this process (:mod:`ehservo.sweep._local`),
+or starts a :class:`distributed.LocalCluster` of worker processes (``scheduler="processes"``)
+or connects to ``scheduler="tcp://host:port"``; it submits the runs that ``DIR/runs/`` does not
 hold yet in batches, and writes each finished batch as ``DIR/runs/part-FIRST-LAST.parquet``
 (temp file, then rename: an interrupted sweep leaves only complete files). The spec and the
 package version are in every file's metadata and in ``DIR/spec.json``; a different spec on
@@ -307,10 +308,12 @@ def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batc
         (resume). None: nothing is written.
     scheduler : str, distributed.Client or None
         ``"tcp://host:port"`` of a running Dask scheduler, a connected client (left open),
-        or None: a new LocalCluster of ``workers`` processes, closed at the end.
+        ``"processes"``: a new Dask LocalCluster of ``workers`` processes, or None (the
+        default): ``workers`` threads of this process (no start-up; works without a main
+        guard and from stdin). The rows are the same whatever the engine.
     workers : int or None
-        Worker processes of the LocalCluster, >= 1 (default: the CPU count); ignored with
-        a ``scheduler``.
+        Threads, or worker processes of the LocalCluster, >= 1 (default: the CPU count);
+        ignored with a running scheduler.
     force : bool
         Delete the results of a different spec found in ``out`` and start again (without
         it, :class:`SweepExistsError`).
@@ -367,6 +370,9 @@ def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batc
     return df.sort_values("run").reset_index(drop=True)
 
 
+#: ``scheduler=`` value of a new Dask LocalCluster of worker processes (None: threads)
+PROCESSES = "processes"
+
 _TRIM = "MALLOC_TRIM_THRESHOLD_"
 _DASK_TRIM = "65536"  # the value of Dask's distributed.yaml (nanny pre-spawn-environ)
 
@@ -415,25 +421,31 @@ def connect(scheduler=None, workers=None):
     ----------
     scheduler : str, distributed.Client or None
         ``"tcp://host:port"`` of a running scheduler (10 s connection timeout), a client
-        (returned as is), or None: start a LocalCluster.
+        (returned as is), ``"processes"``: start a LocalCluster of worker processes, or
+        None: threads of this process (:class:`ehservo.sweep._local.ThreadClient`).
     workers : int or None
-        Worker processes of the new LocalCluster (one thread each, no dashboard); default
-        the CPU count.
+        Threads, or worker processes of the new LocalCluster (one thread each, no
+        dashboard); default the CPU count.
 
     Returns
     -------
     tuple
-        ``(client, cluster)``; ``cluster`` is the new LocalCluster (the caller closes it
-        and the client) or None when ``scheduler`` was given.
+        ``(client, cluster)``; ``cluster`` is the new LocalCluster or thread pool (the
+        caller closes it and the client) or None when ``scheduler`` was given.
 
     Raises
     ------
     SpecError
         Naming the scheduler when it cannot be reached.
     """
+    if scheduler is None:  # threads of this process (ehservo.sweep._local)
+        from ._local import ThreadClient
+
+        client = ThreadClient(workers)
+        return client, client
     from distributed import Client, LocalCluster
 
-    if scheduler is None:
+    if scheduler == PROCESSES:
         n = workers or os.cpu_count() or 1
         with _local_cluster_settings():
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
@@ -448,9 +460,10 @@ def connect(scheduler=None, workers=None):
 
 
 def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done):
-    from distributed import as_completed
+    from ._local import as_completed_for
 
     client, cluster = connect(scheduler, workers)
+    as_completed = as_completed_for(client)
     own_client = not (scheduler is not None and not isinstance(scheduler, str))
     frames = []
     try:
