@@ -1,15 +1,17 @@
-"""Sweep throughput: N runs of the 4 s quintic through the default Dask LocalCluster vs the
-same runs serially in this process.
+"""Sweep throughput: N runs of the 4 s quintic through run_sweep's default engine (threads
+of this process) and, with ``--dask``, a Dask LocalCluster of worker processes, against the
+same runs serially in this process (a plain loop of ``simulate`` calls).
 
-Usage: python benchmarks/bench_sweep.py [--runs 1000] [--workers N]
+Usage: python benchmarks/bench_sweep.py [--runs 100] [--workers N] [--repeat 3] [--dask]
 
 The spec: backstepping + ARD on the paper's quintic (1 s hold, 50 mm in 1 s, 2 s hold),
-beta +-20 %, R +-5 %, F_C 20-60 N drawn per run. Prints the cluster's start-up and worker
-warm-up time (run 0 of the spec in each worker, and in this process before the serial loop:
-numba's cache load and imports), the runs/s of both, their ratio (target >= 1.6x on 2 cores),
-the number of tasks and the per-task overhead (round trip of empty tasks, and the sweep's
-wall time beyond serial work / workers, per task). Also prints ``uptime``: on a shared
-machine the ratio is depressed by other load.
+beta +-20 %, R +-5 %, F_C 20-60 N drawn per run. Both sides are warmed first (run 0: numba's
+cache load and imports). The serial loop and the threaded sweep alternate ``--repeat``
+times and the best of each is kept (the machine may be shared). Prints the runs/s, their
+ratio (targets on 2 cores: >= 1.7x for 100 runs, >= 1.85x for 1000), the CPU time per run
+of both (equal: the threads add no work; the wall-time ratio is then set by the free cores)
+and ``uptime`` before and after.
+With ``--dask`` also: the cluster's start-up and warm-up, its runs/s and per-task overhead.
 """
 
 from __future__ import annotations
@@ -31,84 +33,94 @@ def _cpu():
 
 def _warm(doc):
     """One run of the spec (run 0) through the sweep's own task code: loads numba's cache
-    and imports what a task needs. Both sides get it before they are timed: each worker
-    (client.run) and this process (for the serial loop)."""
+    and imports what a task needs."""
     from ehservo.sweep.engine import run_batch
 
     run_batch(doc, [0])
     return os.getpid()
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=1000)
-    ap.add_argument("--workers", type=int, default=None, help="default: the CPU count")
-    args = ap.parse_args(argv)
-    from ehservo.sweep import load_spec, run_sweep
-    from ehservo.sweep.engine import _batches, connect, run_one
+def _spec(runs):
+    from ehservo.sweep import load_spec
 
-    spec = load_spec({"sweep": {"runs": args.runs, "seed": 1, "trajectory": "quintic",
+    return load_spec({"sweep": {"runs": runs, "seed": 1, "trajectory": "quintic",
                                 "controller": "backstepping", "differentiator": "ard"},
                       "plant": {"beta": {"relative": [-0.2, 0.2]},
                                 "R": {"relative": [-0.05, 0.05]},
                                 "F_C": {"uniform": [20.0, 60.0]}}})
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=100)
+    ap.add_argument("--workers", type=int, default=None, help="default: the CPU count")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--dask", action="store_true", help="also a Dask LocalCluster")
+    args = ap.parse_args(argv)
+    from ehservo.sweep import run_sweep
+    from ehservo.sweep.engine import run_one
+
+    spec = _spec(args.runs)
+    doc = json.loads(spec.canonical())
+    n_workers = args.workers or os.cpu_count() or 1
     print("load before:", subprocess.run(["uptime"], capture_output=True, text=True).stdout
           .strip())
-    n_workers = args.workers or os.cpu_count() or 1
+    _warm(doc)
+    best_ser = best_thr = float("inf")
+    cpu_ser = cpu_thr = 0.0
+    for _ in range(args.repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
+        for i in range(spec.n_runs):
+            run_one(spec, i)
+        t, c = time.perf_counter() - t0, time.process_time() - c0
+        if t < best_ser:
+            best_ser, cpu_ser = t, c
+        t0, c0 = time.perf_counter(), time.process_time()
+        df = run_sweep(spec, workers=n_workers)  # the default engine, as a user calls it
+        t, c = time.perf_counter() - t0, time.process_time() - c0
+        if t < best_thr:
+            best_thr, cpu_thr = t, c
+    assert len(df) == spec.n_runs
+    r_ser, r_thr = spec.n_runs / best_ser, spec.n_runs / best_thr
+    target = 1.85 if spec.n_runs >= 1000 else 1.7
+    print(f"{spec.n_runs} runs of the 4 s quintic, best of {args.repeat}: threads "
+          f"({n_workers}) {best_thr:.3f} s = {r_thr:.1f} runs/s; serial {best_ser:.3f} s = "
+          f"{r_ser:.1f} runs/s")
+    print(f"ratio threads / serial: {r_thr / r_ser:.2f}x (target >= {target}x on 2 cores)")
+    print(f"CPU time per run: serial {cpu_ser / spec.n_runs * 1e3:.2f} ms, threads "
+          f"{cpu_thr / spec.n_runs * 1e3:.2f} ms")
+    print(f"status: {df['status'].value_counts().to_dict()}")
+    if args.dask:
+        _dask(spec, doc, n_workers, best_ser)
+    print("load after:", subprocess.run(["uptime"], capture_output=True, text=True).stdout
+          .strip())
+
+
+def _dask(spec, doc, n_workers, t_ser):
+    from ehservo.sweep import run_sweep
+    from ehservo.sweep.engine import PROCESSES, _batches, connect
+
     t0 = time.perf_counter()
-    client, cluster = connect(None, n_workers)  # the LocalCluster run_sweep starts
+    client, cluster = connect(PROCESSES, n_workers)  # what --scheduler processes starts
     t_start = time.perf_counter() - t0
     t0 = time.perf_counter()
-    doc = json.loads(spec.canonical())
     client.run(_warm, doc)
     t_warm = time.perf_counter() - t0
-    # per-task overhead: empty tasks, one at a time in flight per worker x 4
     k = 200
     t0 = time.perf_counter()
     client.gather(client.map(_noop, range(k), pure=False))
     t_task = (time.perf_counter() - t0) / k
     n_tasks = len(_batches(list(range(spec.n_runs)), spec.batch, n_workers))
-    cpu0 = client.run(_cpu)
     t0 = time.perf_counter()
     df = run_sweep(spec, scheduler=client)
     t_dask = time.perf_counter() - t0
-    cpu1 = client.run(_cpu)
-    cpu_workers = sum(cpu1[w] - cpu0[w] for w in cpu1)
     client.close()
     cluster.close()
     assert len(df) == spec.n_runs
-    # serial, this process (warmed)
-    t0 = time.perf_counter()
-    _warm(doc)
-    t_warm_ser = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    c0 = time.process_time()
-    for i in range(spec.n_runs):
-        run_one(spec, i)
-    t_ser = time.perf_counter() - t0
-    cpu_ser = time.process_time() - c0
-    r_dask, r_ser = spec.n_runs / t_dask, spec.n_runs / t_ser
-    print(f"LocalCluster of {n_workers} worker processes: start {t_start:.2f} s, warm-up "
-          f"(run 0 in each: numba cache load, imports) {t_warm:.2f} s")
-    print(f"{spec.n_runs} runs of the 4 s quintic: Dask {t_dask:.2f} s = {r_dask:.1f} runs/s "
-          f"({n_tasks} tasks); serial {t_ser:.2f} s = {r_ser:.1f} runs/s")
-    print(f"ratio Dask / serial: {r_dask / r_ser:.2f}x (target >= 1.6x on 2 cores)")
-    cold = t_start + t_warm + t_dask
-    cold_ser = t_warm_ser + t_ser
-    print(f"cold, each side with its start-up (paid once per sweep command): Dask "
-          f"{cold:.2f} s (cluster start, workers' warm-up, runs), serial {cold_ser:.2f} s "
-          f"(warm-up {t_warm_ser:.2f} s, runs) -> {cold_ser / cold:.2f}x")
-    extra = (t_dask - t_ser / n_workers) / n_tasks
-    print(f"per-task overhead: empty-task round trip {t_task * 1e3:.2f} ms; sweep wall time "
-          f"beyond serial work / workers: {extra * 1e3:.1f} ms per task")
-    print(f"CPU time per run: serial {cpu_ser / spec.n_runs * 1e3:.2f} ms, in the workers "
-          f"{cpu_workers / spec.n_runs * 1e3:.2f} ms (equal = Dask adds no work per run; the "
-          f"wall-time ratio is then set by the free cores); CPU-bound estimate of the ratio "
-          f"on {n_workers} free cores: "
-          f"{n_workers * cpu_ser / max(cpu_workers, 1e-9):.2f}x")
-    print(f"status: {df['status'].value_counts().to_dict()}")
-    print("load after:", subprocess.run(["uptime"], capture_output=True, text=True).stdout
-          .strip())
+    print(f"Dask LocalCluster of {n_workers} processes: start {t_start:.2f} s, warm-up "
+          f"{t_warm:.2f} s, {spec.n_runs} runs {t_dask:.2f} s ({n_tasks} tasks, empty-task "
+          f"round trip {t_task * 1e3:.2f} ms): {t_ser / t_dask:.2f}x serial warm, "
+          f"{t_ser / (t_start + t_warm + t_dask):.2f}x with its start-up")
 
 
 if __name__ == "__main__":

@@ -3,9 +3,13 @@ accident: existing files are refused unless ``force``, and the file appears atom
 
 from __future__ import annotations
 
+import collections
+import concurrent.futures
 import csv
+import io
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -50,11 +54,12 @@ def write_columns(path, columns: dict, *, force: bool = False, what: str = "outp
     """Write equal-length 1-D arrays as named columns.
 
     The format follows the suffix: ``.tsv``/``.tab``/``.txt`` tab-separated, ``.parquet``/``.pq``
-    Parquet (needs pyarrow), anything else comma-separated. Numbers are written with 12
-    significant digits. The data go to a temporary file in the same directory which then
-    replaces ``path`` in one step (:func:`ehservo.io.atomic.atomic_file`), so an error never
-    leaves a half-written or clobbered file; only a regular file is ever replaced (a symlink
-    is followed to one), a new file gets the umask's mode, a replaced one keeps its mode.
+    Parquet (needs pyarrow), anything else comma-separated (:func:`write_delimited`: 12
+    significant digits, in blocks, with pyarrow's CSV writer when it is installed). The data
+    go to a temporary file in the same directory which then replaces ``path`` in one step
+    (:func:`ehservo.io.atomic.atomic_file`), so an error never leaves a half-written or
+    clobbered file; only a regular file is ever replaced (a symlink is followed to one), a
+    new file gets the umask's mode, a replaced one keeps its mode.
 
     Parameters
     ----------
@@ -90,18 +95,123 @@ def write_columns(path, columns: dict, *, force: bool = False, what: str = "outp
         try:
             import pyarrow as pa
             import pyarrow.parquet as pq
-        except ImportError:  # pragma: no cover - pyarrow is a core dependency
-            raise SignalFileError(f"{path}: writing Parquet needs the package pyarrow") from None
+        except ImportError:
+            raise SignalFileError(f"{path}: writing Parquet needs the package pyarrow "
+                                  '(pip install "ehservo[parquet]")') from None
     with atomic_file(path, force=force, what=what) as tmp:
         if suffix in _PARQUET_SUFFIXES:
             pq.write_table(pa.table(dict(zip(names, data, strict=True))), tmp)
         else:
             delim = "\t" if suffix in _TAB_SUFFIXES else ","
-            with open(tmp, "w", newline="", encoding="utf-8") as fh:
-                csv.writer(fh, delimiter=delim, lineterminator="\n").writerow(names)
-                if data and data[0].size:
-                    np.savetxt(fh, np.column_stack(data), fmt="%.12g", delimiter=delim)
+            with open(tmp, "wb") as fh:
+                write_delimited(fh, names, data, delim)
     return path
+
+
+#: rows formatted per block by :func:`write_delimited` (bounds its memory: a few MB per column)
+WRITE_BLOCK = 1 << 18
+#: significant digits of the numbers written
+DIGITS = 12
+
+
+#: 10**|k| for k = -22 .. 22 (index k + 22): the powers of ten that are exact doubles
+_EXACT = np.array([float(10**abs(k)) for k in range(-22, 23)])
+
+
+def round_significant(v: np.ndarray, digits: int = DIGITS) -> np.ndarray:
+    """``v`` rounded to ``digits`` significant decimal digits, so that the shortest repr of each
+    value has at most ``digits`` digits (what ``"%.12g"`` prints, to the last digit but for
+    ties of the binary value).
+
+    The scaled value ``rint(v * 10**k)`` is an exact integer and ``10**|k|`` an exact double
+    (``|k| <= 22``), so the one division (or multiplication) is correctly rounded: the nearest
+    double to the decimal. Values outside that range of exponents (``|v| < 1e-11`` or
+    ``>= 1e34``), zeros and non-finite values are left as they are (written in full).
+
+    Parameters
+    ----------
+    v : numpy.ndarray, shape (N,)
+        float64 values (any unit).
+    digits : int
+        Significant digits, 1..15.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N,)
+        A new float64 array.
+    """
+    v = np.asarray(v, dtype=np.float64)
+    a = np.abs(v)
+    ok = np.isfinite(a) & (a > 0)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        e = np.floor(np.log10(np.where(ok, a, 1.0)))
+    k = (digits - 1 - e).astype(np.int64)  # decimals kept: v * 10**k has `digits` digits
+    ok &= (k >= -22) & (k <= 22)
+    idx = np.clip(k, -22, 22) + 22
+    s = _EXACT[idx]  # 10**|k|, exact
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = np.where(k >= 0, np.rint(v * s) / s, np.rint(v / s) * s)
+    return np.where(ok, out, v)
+
+
+def write_delimited(fh, names, data, delim: str = ",") -> None:
+    """Write a header line and the columns ``data`` as delimited text to a binary file.
+
+    Numbers have :data:`DIGITS` significant digits (:func:`round_significant`, then the
+    shortest text that reads back to that double; NaN is written ``nan``). Blocks of
+    :data:`WRITE_BLOCK` rows are formatted by pyarrow's CSV writer (C++, blocks in a few
+    threads, written in order) when pyarrow is installed (the ``parquet`` extra), else by
+    :func:`numpy.savetxt` (``%.12g``): the memory beyond the columns is a few blocks,
+    whatever the length.
+
+    Parameters
+    ----------
+    fh : binary file
+        Open for writing (a file, or ``sys.stdout.buffer``).
+    names : list of str
+        Header texts, one per column.
+    data : list of numpy.ndarray
+        float64 columns of one length N.
+    delim : str
+        One-character delimiter.
+    """
+    header = io.StringIO()
+    csv.writer(header, delimiter=delim, lineterminator="\n").writerow(names)
+    fh.write(header.getvalue().encode("utf-8"))
+    n = data[0].size if data else 0
+    if not n:
+        return
+    try:
+        import pyarrow as pa
+        import pyarrow.csv as pacsv
+    except ImportError:
+        pa = None
+    if pa is None:
+        text = io.TextIOWrapper(fh, encoding="utf-8", newline="", write_through=True)
+        for i in range(0, n, WRITE_BLOCK):
+            block = np.column_stack([d[i:i + WRITE_BLOCK] for d in data])
+            np.savetxt(text, block, fmt=f"%.{DIGITS}g", delimiter=delim)
+        text.detach()  # leave ``fh`` open for the caller
+        return
+    cols = [f"c{j}" for j in range(len(data))]
+    opts = pacsv.WriteOptions(include_header=False, delimiter=delim, quoting_style="none")
+    schema = pa.schema([(c, pa.float64()) for c in cols])
+
+    def block(i):  # one block's text (numpy and pyarrow release the GIL: blocks in parallel)
+        buf = pa.BufferOutputStream()
+        pacsv.write_csv(pa.table([pa.array(round_significant(d[i:i + WRITE_BLOCK]))
+                                  for d in data], schema=schema), buf, write_options=opts)
+        return buf.getvalue()
+
+    workers = min(os.cpu_count() or 1, 4)
+    with concurrent.futures.ThreadPoolExecutor(workers) as pool:
+        pending = collections.deque()
+        for i in range(0, n, WRITE_BLOCK):
+            pending.append(pool.submit(block, i))
+            if len(pending) >= 2 * workers:  # in order, at most 2 blocks per thread in memory
+                fh.write(pending.popleft().result())
+        while pending:
+            fh.write(pending.popleft().result())
 
 
 def _json_clean(obj):
