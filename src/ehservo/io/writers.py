@@ -87,7 +87,9 @@ def write_columns(path, columns: dict, *, force: bool = False, what: str = "outp
     check_output_path(path, force=force, what=what)
     path = Path(path)
     names = list(columns)
-    data = [np.asarray(columns[k], dtype=float).ravel() for k in names]
+    # a strided column (a view of one column of an (N, k) array) is written as it is: no copy
+    data = [np.asarray(columns[k], dtype=float) for k in names]
+    data = [d if d.ndim == 1 else d.reshape(-1) for d in data]
     if len({d.size for d in data}) > 1:
         raise SignalFileError(f"{path}: columns to write have different lengths")
     suffix = path.suffix.lower()
