@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import concurrent.futures
 import time
 from pathlib import Path
 
@@ -57,8 +58,9 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
     Returns
     -------
     dict
-        ``results`` (ID -> SimulationResult), ``metrics``, ``paths`` and ``seconds``
-        (wall-clock time of the simulations).
+        ``results`` (ID -> SimulationResult), ``metrics``, ``paths``, ``seconds``
+        (wall-clock time of the experiments and the side studies; the band's runs go on
+        beside them and the figures, in other threads) and ``bands``.
     """
     final = Path(out_dir)
     check_output_dir(final, what="out_dir")  # refuse an unusable folder before simulating
@@ -66,6 +68,9 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
     results, metrics = {}, {}
     t0 = time.perf_counter()
     total = len(EXPERIMENTS)
+    # the band's runs (threads, the compiled loop without the GIL) go on beside the
+    # experiments, the side studies and the figures; joined before the report needs them
+    band_job = _start(run_bands, quick=quick, seed=seed) if band else None
     for i, exp in enumerate(EXPERIMENTS):
         if progress:
             progress(i, total, exp.id)
@@ -74,18 +79,27 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
         metrics[exp.id] = r.metrics
     studies = run_studies(plant, seed=seed, quick=quick)
     studies["imperfections"] = imperfection_study(plant, seed=seed, quick=quick)  # issue 10.3
-    bands = run_bands(quick=quick, seed=seed) if band else None
     seconds = time.perf_counter() - t0
     if progress:
         progress(total, total, "figures")
     with atomic_output_dir(final, members=OUTPUT_SET, what="out_dir") as out:
         paths = _write_outputs(out, results, metrics, studies, plant, seed, quick, command,
-                               seconds, bands)
+                               seconds, band_job)
+    bands = band_job.result() if band_job is not None else None
     # the set now lives in the final folder: report the final paths
     paths = {k: ([final / p.relative_to(out) for p in v] if isinstance(v, list)
                  else final / v.relative_to(out)) for k, v in paths.items()}
     return {"results": results, "metrics": metrics, "seconds": seconds, "paths": paths,
             "bands": bands}
+
+
+def _start(fn, **kwargs) -> concurrent.futures.Future:
+    """``fn(**kwargs)`` in a new thread; its Future (the thread ends with the call)."""
+    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="ehservo-band")
+    try:
+        return pool.submit(fn, **kwargs)
+    finally:
+        pool.shutdown(wait=False)
 
 
 def _write_outputs(out: Path, results, metrics, studies, plant, seed, quick, command,
@@ -95,6 +109,8 @@ def _write_outputs(out: Path, results, metrics, studies, plant, seed, quick, com
     figures = write_figures(results, fig_dir)
     studies["sensitivity"] = sensitivity_study(plant, design_params(plant), results, quick)
     write_bode(fig_dir / "sensitivity_bode.png", plant, figures)
+    if isinstance(bands, concurrent.futures.Future):  # the band, run beside the above
+        bands = bands.result()
     # the linear law's lag on the sine, predicted from its closed-loop transfer function
     law = LinearStateFeedback.design(design_params(plant))
     pred = linear_sine_error_prediction(law, SINE_AMPLITUDE, SINE_FREQUENCY)
