@@ -3,8 +3,9 @@
 Generates a CSV of ``--rows`` rows (time [s] in 1 ms steps, position [m]: a sine plus noise,
 9 decimals; about 214 MB for 1e7 rows) in a temporary folder, then runs
 ``ehservo diff FILE -c position -t time -o est.csv`` as a child process (the console
-script's code, ``python -m ehservo.cli``) and prints its wall time, its peak RSS (the
-child's ``ru_maxrss``) and the ratio to the file size. Targets (issue 21), 1e7 rows:
+script's code, ``python -m ehservo.cli``) and prints its wall time, its CPU time (user +
+sys of all its threads: what a shared machine does not inflate), its peak RSS (the child's
+``ru_maxrss``) and the ratio to the file size. Targets (issue 21), 1e7 rows:
 <= 20 s wall and peak RSS <= 2x the file size + 400 MB.
 
     python benchmarks/bench_diff.py                 # 1e7 rows
@@ -51,7 +52,8 @@ def run(path: Path, out: Path, extra: list) -> dict:
     stdout, stderr = proc.stdout.read(), proc.stderr.read()
     if os.waitstatus_to_exitcode(status) != 0:
         raise SystemExit(f"ehservo diff failed:\n{stdout}\n{stderr}")
-    return {"seconds": wall, "peak_mb": usage.ru_maxrss / 1024, "stdout": stdout}
+    return {"seconds": wall, "cpu": usage.ru_utime + usage.ru_stime,
+            "peak_mb": usage.ru_maxrss / 1024, "stdout": stdout}
 
 
 def main(argv=None):
@@ -75,7 +77,7 @@ def main(argv=None):
             print(m["stdout"])
         budget = 2 * size_mb + 400
         print(f"ehservo diff {rows:,d} rows ({size_mb:.1f} MB): {m['seconds']:.2f} s wall "
-              f"(target <= 20 s), peak RSS {m['peak_mb']:.0f} MB = "
+              f"(target <= 20 s), {m['cpu']:.2f} s CPU (user + sys, all threads), peak RSS {m['peak_mb']:.0f} MB = "
               f"{m['peak_mb'] / size_mb:.2f}x file (target <= 2x + 400 MB = {budget:.0f} MB); "
               f"wrote {out_mb:.1f} MB")
 
