@@ -77,7 +77,8 @@ def main(argv=None):
             print(m["stdout"])
         budget = 2 * size_mb + 400
         print(f"ehservo diff {rows:,d} rows ({size_mb:.1f} MB): {m['seconds']:.2f} s wall "
-              f"(target <= 20 s), {m['cpu']:.2f} s CPU (user + sys, all threads), peak RSS {m['peak_mb']:.0f} MB = "
+              f"(target <= 20 s), {m['cpu']:.2f} s CPU (user + sys, all threads), "
+              f"peak RSS {m['peak_mb']:.0f} MB = "
               f"{m['peak_mb'] / size_mb:.2f}x file (target <= 2x + 400 MB = {budget:.0f} MB); "
               f"wrote {out_mb:.1f} MB")
 
