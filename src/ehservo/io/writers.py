@@ -111,7 +111,7 @@ def write_columns(path, columns: dict, *, force: bool = False, what: str = "outp
 
 
 #: rows formatted per block by :func:`write_delimited` (bounds its memory: a few MB per column)
-WRITE_BLOCK = 1 << 18
+WRITE_BLOCK = 1 << 16
 #: significant digits of the numbers written
 DIGITS = 12
 
