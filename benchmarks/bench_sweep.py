@@ -98,7 +98,8 @@ def main(argv=None):
 
 def _dask(spec, doc, n_workers, t_ser):
     from ehservo.sweep import run_sweep
-    from ehservo.sweep.engine import PROCESSES, _batches, connect
+    from ehservo.sweep._local import PROCESSES
+    from ehservo.sweep.engine import _batches, connect
 
     t0 = time.perf_counter()
     client, cluster = connect(PROCESSES, n_workers)  # what --scheduler processes starts

@@ -17,8 +17,7 @@ from ehservo.differentiators.judges import judge, savgol_reference
 from ehservo.io import load_signal
 from ehservo.io import writers as W
 
-cli_diff = importlib.import_module("ehservo.cli.diff")  # the module (the package's
-# attribute ``diff`` is the command)
+cli_diff = importlib.import_module("ehservo.cli._diff_long")
 
 
 def test_round_significant_is_what_12g_prints():

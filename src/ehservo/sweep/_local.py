@@ -19,7 +19,10 @@ import concurrent.futures
 import json
 import os
 
-__all__ = ["ThreadClient", "as_completed_for", "run_rows"]
+__all__ = ["PROCESSES", "ThreadClient", "as_completed_for", "run_rows"]
+
+#: ``scheduler=`` value of a new Dask LocalCluster of worker processes (None: threads)
+PROCESSES = "processes"
 
 
 class ThreadClient:

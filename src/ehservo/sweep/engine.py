@@ -370,9 +370,6 @@ def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batc
     return df.sort_values("run").reset_index(drop=True)
 
 
-#: ``scheduler=`` value of a new Dask LocalCluster of worker processes (None: threads)
-PROCESSES = "processes"
-
 _TRIM = "MALLOC_TRIM_THRESHOLD_"
 _DASK_TRIM = "65536"  # the value of Dask's distributed.yaml (nanny pre-spawn-environ)
 
@@ -438,9 +435,9 @@ def connect(scheduler=None, workers=None):
     SpecError
         Naming the scheduler when it cannot be reached.
     """
-    if scheduler is None:  # threads of this process (ehservo.sweep._local)
-        from ._local import ThreadClient
+    from ._local import PROCESSES, ThreadClient
 
+    if scheduler is None:  # threads of this process
         client = ThreadClient(workers)
         return client, client
     from distributed import Client, LocalCluster
