@@ -82,7 +82,7 @@ def run_bands(quick: bool = False, seed: int = 0, runs: int | None = None, sched
     specs = band_specs(quick, seed, runs)
     rows = {}
     if scheduler is None:  # threads of this process: no Dask, no pandas (a core install)
-        from ..sweep._local import run_rows
+        from ..sweep import run_rows
 
         for name, spec in specs.items():
             rows[name] = run_rows(spec, workers)
