@@ -15,7 +15,9 @@ from ..differentiators import compare as compare_methods
 from ..differentiators.comparison import MethodUnavailable, run_method
 from ..differentiators.judges import DEFAULT_REF_WINDOW, L_SAFETY
 from ..io import SignalFileError, atomic_file, check_output_path, load_signal, write_columns
+from . import _diff_long as _long
 from ._common import DT_RANGE, InputError, RegistryChoice, console, label
+from ._diff_long import compare_long
 from ._report import print_comparison
 
 __all__ = ["diff"]
@@ -325,7 +327,14 @@ def _analyse_and_write(con, sig, column, time_column, order, method, lipschitz, 
             f"{sig.path}: --compare needs at least {ref_window} samples (--ref-window) for the "
             f"offline reference; column {column!r} has {n}"
         )
-    if n >= ref_window:
+    window_note = None
+    if n > _long.SUMMARY_MAX:  # the estimates of every sample; the summary on a bounded window
+        try:
+            result, done, ref, window_note = compare_long(
+                sig, order, method, lipschitz, opts, compare, ref_window, unit)
+        except (MethodUnavailable, ValueError) as exc:
+            raise InputError(f"{sig.path}: {_flags(str(exc))}") from None
+    elif n >= ref_window:
         try:
             result = compare_methods(sig.x, sig.dt, None if compare else [method], order=order,
                                      L=lipschitz, options=opts, ref_window=ref_window,
@@ -346,8 +355,9 @@ def _analyse_and_write(con, sig, column, time_column, order, method, lipschitz, 
             raise InputError(f"{sig.path}: {_flags(str(exc))}") from None
         result = Comparison(x=sig.x, dt=sig.dt, runs=(run1,), ref_window=ref_window,
                             unit=unit, t=sig.t)
-    done = result.runs
-    ref = result.reference
+    if window_note is None:
+        done = result.runs
+        ref = result.reference
 
     cols = {"time [s]": sig.t, label(column, unit): sig.x}
     if sig.filled_rows:
@@ -373,17 +383,18 @@ def _analyse_and_write(con, sig, column, time_column, order, method, lipschitz, 
         notes.append(f"filled {len(sig.filled_rows)} row(s) by linear interpolation in time")
     if sig.dropped_rows:
         notes.append(f"dropped {len(sig.dropped_rows)} row(s) with empty/NaN cells")
+    if window_note:
+        notes.append(window_note)
     try:
         if out is not None:
             if to_stdout:
-                import csv
+                from ..io.writers import write_delimited
 
                 try:
-                    w = csv.writer(sys.stdout, lineterminator="\n")
-                    w.writerow(list(cols))
-                    np.savetxt(sys.stdout, np.column_stack(list(cols.values())), fmt="%.12g",
-                               delimiter=",")
                     sys.stdout.flush()
+                    write_delimited(sys.stdout.buffer, list(cols),
+                                    [np.asarray(v, dtype=float) for v in cols.values()])
+                    sys.stdout.buffer.flush()
                 except BrokenPipeError:
                     # the reader stopped early (e.g. `| head`): what it read is what it wanted
                     os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
