@@ -8,12 +8,15 @@ import math
 
 import numpy as np
 import pytest
+from scipy.optimize import brentq
 
+from ehservo import simulate
 from ehservo.control import Backstepping, LinearStateFeedback
 from ehservo.differentiators import ARD, ARDParams
-from ehservo.experiments.paper import QUINTIC_DISTANCE, QUINTIC_DURATION, SINE_AMPLITUDE
+from ehservo.experiments import paper_trajectories
+from ehservo.experiments.paper import SINE_FREQUENCY
 from ehservo.plant import BenchParams, linearize, rest_state, rhs
-from ehservo.trajectories import PAPER_SINE_AMPLITUDE, Quintic
+from ehservo.trajectories import Quintic, Sine
 
 DT = 1e-3  # [s]
 
@@ -110,25 +113,34 @@ def test_eq22_position_feedback_is_negative():
 
 # --- section 5: 330 mm sine amplitude and the "0.15 %" of the stroke -------------------------
 def test_sine_amplitude_330mm_cannot_fit_the_stroke():
-    stroke = BenchParams().l  # LVDT range, 330 mm
-    assert stroke == pytest.approx(0.330)
-    printed = 0.330
-    assert 2 * printed > stroke  # a +-330 mm sine spans 660 mm
-    assert printed > stroke / 2  # even a 330 mm peak-to-peak sine fills the stroke to the end
-    for amplitude in (SINE_AMPLITUDE, PAPER_SINE_AMPLITUDE):  # what we use instead
-        assert 2 * amplitude < stroke
+    """Driven on the bench, the printed 330 mm sine slams the piston into its end stop and the
+    loop loses the reference by tens of millimetres; the amplitude the reproduction uses stays
+    clear of the stops and tracks."""
+    p = BenchParams()
+    half = p.l / 2  # the end stops are at |y| = l / 2 [m]
+    printed = simulate(Sine(0.330, SINE_FREQUENCY, phase=-math.pi / 2, duration=3.0),
+                       "desired_compensation", "ard", seed=0)
+    assert np.max(np.abs(printed.y)) > 0.98 * half  # on the stop
+    assert np.max(np.abs(printed.y - printed.y_ref)) > 0.1  # [m]: the reference is lost
+    ours = simulate(paper_trajectories(quick=True)["sine"], "desired_compensation", "ard",
+                    seed=0)
+    assert np.max(np.abs(ours.y)) < 0.5 * half
+    assert ours.metrics["max_abs_error_m"] < 1e-3
 
 
 def test_quintic_distance_is_15_percent_not_0p15_percent_of_stroke():
-    stroke = BenchParams().l
-    assert QUINTIC_DISTANCE / stroke == pytest.approx(0.1515, abs=1e-3)  # about 15 %
-    assert 0.0015 * stroke == pytest.approx(0.5e-3, rel=0.02)  # "0.15 %" would be 0.5 mm
-    # the paper's v_max = 0.0938 m/s fits 50 mm in a round 1.0 s (v_max = 1.875 D / T) ...
-    q = Quintic(QUINTIC_DISTANCE, QUINTIC_DURATION)
-    assert q.v_max == pytest.approx(0.0938, abs=1e-4)
-    assert 1.875 * QUINTIC_DISTANCE / 0.0938 == pytest.approx(1.0, abs=1e-3)
-    # ... while 0.5 mm at that peak velocity would be a 10 ms move
-    assert 1.875 * 0.0015 * stroke / 0.0938 < 0.011
+    """The paper's other figure, v_max = 0.0938 m/s, is what the reproduction's quintic
+    (50 mm, 15 % of the stroke, in 1 s) reaches; read as 0.15 % of the stroke (0.5 mm), a move
+    at that peak velocity lasts about 10 ms, nothing like the paper's figures."""
+    p = BenchParams()
+    tr = paper_trajectories(quick=True)["quintic"]
+    t = np.arange(0.0, tr.t_end, DT)
+    y_d, v_d = tr(t)[:2]
+    assert (y_d.max() - y_d.min()) / p.l == pytest.approx(0.1515, abs=1e-3)
+    assert v_d.max() == pytest.approx(0.0938, rel=2e-3)  # the paper's printed v_max
+    small = 0.0015 * p.l  # "0.15 %": 0.5 mm [m]
+    duration = brentq(lambda T: Quintic(small, T).v_max - 0.0938, 1e-4, 1.0)
+    assert duration < 0.011  # [s]
 
 
 # --- eq. (5): the adaptation law depends on the unit of the signal --------------------------
