@@ -17,7 +17,8 @@ from ehservo.export import CDifferentiator, CLaw
 from ehservo.plant import BenchParams, SensorParams, Sensors, advance, rest_state, rhs_scalar
 from ehservo.plant.hydraulics import spool_play
 from ehservo.plant.integrate import DEFAULT_SUBSTEPS
-from ehservo.simulation._kernels import REC_COLUMNS, _adc
+from ehservo.plant.sensors import adc_quantise as _adc
+from ehservo.simulation._kernels import REC_COLUMNS
 from ehservo.trajectories import HoldMoveHold, Sine
 
 DT = 1e-3

@@ -29,7 +29,6 @@ from ..plant.integrate import advance_from
 from ..plant.model import X, rhs_scalar
 from ..plant.params import I_PP, I_PT
 from ..plant.sensors import SN
-from ..plant.sensors import adc_quantise as _adc  # noqa: F401 (tests import it)
 from ..plant.sensors import adc_quantise_levels as _adc_levels
 
 # the compiled kernels, taken from the registries (numba freezes them as globals)
