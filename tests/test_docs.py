@@ -6,12 +6,11 @@ The site itself is built with ``mkdocs build --strict`` in ``.ci/run``.
 
 import os
 import re
-import shlex
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
-
-from ehservo.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
@@ -68,29 +67,55 @@ def test_every_page_is_in_the_nav():
                 assert f"::: ehservo.{pkg}.{name}.{name}" in page, (pkg, name)
 
 
+#: info strings of the fenced blocks that are shell commands (run by bash, in order)
+SHELL = ("", "sh", "bash", "shell")
+#: the README's Quickstart blocks on the getting-started page: they make a venv and install,
+#: which the test suite's own environment already is (tests/test_readme.py checks them)
+QUICKSTART = "python3 -m venv"
+
+
+def _page_script(page):
+    """(shell script, python script) of a page: its shell blocks and its python blocks, each
+    in the page's order, exactly as written (the python blocks form one script, as a reader
+    who pastes them into a file runs them)."""
+    shell = [b for lang in SHELL for b in _blocks(page, lang) if not b.startswith(QUICKSTART)]
+    order = {b: page.read_text().index(b) for b in shell}
+    shell.sort(key=order.__getitem__)
+    return "\n".join(["set -euo pipefail", *shell]) if shell else "", \
+        "\n\n".join(_blocks(page, "python"))
+
+
+def _env():
+    """The environment of the test run, with its interpreter's scripts (``ehservo``) first
+    on PATH and the package importable from the sources under test."""
+    env = dict(os.environ)
+    env["PATH"] = os.pathsep.join([str(Path(sys.executable).parent), env.get("PATH", "")])
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), env.get("PYTHONPATH", "")])
+    env["MPLBACKEND"] = "Agg"
+    return env
+
+
+def _run(args, cwd, what):
+    r = subprocess.run(args, cwd=cwd, env=_env(), capture_output=True, text=True,
+                       stdin=subprocess.DEVNULL, timeout=900)
+    assert r.returncode == 0, f"{what} failed ({r.returncode}):\n{r.stdout[-3000:]}\n" \
+                              f"{r.stderr[-3000:]}"
+
+
 @pytest.mark.parametrize("page", [DOCS / "getting-started.md", *TUTORIALS], ids=lambda p: p.stem)
-def test_python_blocks_run(page, in_tmp):
-    namespace = {}  # the blocks of a page run in order, as one session
-    for code in _blocks(page, "python"):
-        exec(compile(code, f"{page.name}", "exec"), namespace)
-
-
-@pytest.mark.parametrize("page", TUTORIALS, ids=lambda p: p.stem)
-def test_commands_run(page, in_tmp):
-    """Every shell line of a tutorial: ``mkdir -p DIR`` and ``ehservo ...``; outputs appear."""
-    lines = [ln for b in _blocks(page) for ln in b.splitlines() if ln.strip()]
-    for line in lines:
-        args = shlex.split(line)
-        if args[:2] == ["mkdir", "-p"]:
-            for d in args[2:]:
-                Path(d).mkdir(parents=True, exist_ok=True)
-            continue
-        assert args[0] == "ehservo", f"{page.name}: not a command this test runs: {line}"
-        if args[1] == "paper":
-            args.append("--quick")  # the full run is the README's main job, not a test
-        main(args[1:], prog_name="ehservo", standalone_mode=False)
-        for out in re.findall(r"--(?:out|plot) (\S+)", line):
-            assert (in_tmp / out).exists(), f"{page.name}: {line} wrote no {out}"
+def test_page_runs_as_written(page, in_tmp):
+    """The page's shell blocks run with bash in a temporary folder (which sees the
+    repository's examples/), then its python blocks run as one script file there, with
+    ``python page.py``: no main guard added, nothing skipped, no option appended."""
+    shell, code = _page_script(page)
+    if shell:
+        (in_tmp / f"{page.stem}.sh").write_text(shell + "\n")
+        _run(["bash", f"{page.stem}.sh"], in_tmp, f"{page.name}: shell blocks")
+        for out in re.findall(r"--(?:out|plot) (\S+)", shell):
+            assert (in_tmp / out).exists(), f"{page.name}: wrote no {out}"
+    if code:
+        (in_tmp / f"{page.stem}.py").write_text(code + "\n")
+        _run([sys.executable, f"{page.stem}.py"], in_tmp, f"{page.name}: python blocks")
 
 
 def _docstring_problems():
