@@ -30,6 +30,7 @@ def plot_estimates(
     ref_label: str = "reference",
     unit: str | None = None,
     title: str = "",
+    ax=None,
 ):
     """A figure with one panel per derivative: the signal, each run's estimates and the
     offline reference (dashed).
@@ -52,17 +53,27 @@ def plot_estimates(
         Unit label U of the signal.
     title : str
         Figure title.
+    ax : sequence of matplotlib.axes.Axes, optional
+        Axes to draw into, one per panel (position, velocity, ...; extra axes are left
+        alone); None makes a new figure.
 
     Returns
     -------
     matplotlib.figure.Figure
-        The figure.
+        The figure (of ``ax[0]`` when ``ax`` is given).
     """
-    from matplotlib.figure import Figure
-
     n_panels = max([r.z.shape[1] for r in runs if r.z is not None] + [2])
-    fig = Figure(figsize=(9, 2.4 * n_panels + 0.6), layout="constrained")
-    axes = fig.subplots(n_panels, 1, sharex=True, squeeze=False)[:, 0]
+    if ax is None:
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(9, 2.4 * n_panels + 0.6), layout="constrained")
+        axes = fig.subplots(n_panels, 1, sharex=True, squeeze=False)[:, 0]
+    else:
+        axes = list(np.ravel(ax))
+        if len(axes) < n_panels:
+            raise ValueError(f"ax: {n_panels} axes needed (one per panel), got {len(axes)}")
+        axes = axes[:n_panels]
+        fig = axes[0].figure
     axes[0].plot(t, x, color="0.6", lw=2.5, label="signal")
     for j in range(n_panels):
         # one colour per method in every panel; the noisiest drawn first (underneath)

@@ -195,7 +195,7 @@ class Comparison:
                          "max_lag": self.max_lag, "config": dict(self.config)})
         return df
 
-    def plot(self, path=None, *, title: str = ""):
+    def plot(self, path=None, *, title: str = "", ax=None):
         """One panel per derivative: the signal, each method's estimates and the reference.
 
         Parameters
@@ -204,17 +204,21 @@ class Comparison:
             Image file to write (format from the suffix); None returns the figure unsaved.
         title : str
             Figure title.
+        ax : sequence of matplotlib.axes.Axes, optional
+            Axes to draw into, one per derivative panel (``order + 1`` of them); None makes a
+            new figure.
 
         Returns
         -------
         matplotlib.figure.Figure
-            The figure.
+            The figure (of ``ax[0]`` when ``ax`` is given).
         """
         from ._plot import plot_estimates
 
         t = np.arange(self.x.size) * self.dt if self.t is None else self.t
         return plot_estimates(path, t, self.x, self.runs, ref=self.reference,
-                              ref_label="Savitzky-Golay reference", unit=self.unit, title=title)
+                              ref_label="Savitzky-Golay reference", unit=self.unit, title=title,
+                              ax=ax)
 
 
 def build_differentiator(

@@ -120,17 +120,39 @@ class SimulationResult:
         df.attrs["config"] = dict(self.config)
         return df
 
-    def plot(self, path=None, title=None):
+    def plot(self, path=None, title=None, *, ax=None):
         """Five panels: position and reference, error, velocity and acceleration (true and
-        estimated), valve input; axes in mm, mm/s, mm/s^2, s. Returns the figure; saves it
-        to ``path`` if given."""
-        import matplotlib
+        estimated), valve input; axes in mm, mm/s, mm/s^2, s.
 
-        if path is not None:
-            matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
+        Parameters
+        ----------
+        path : str or pathlib.Path, optional
+            Image file to write (format from the suffix); None: not saved.
+        title : str, optional
+            Figure title.
+        ax : sequence of matplotlib.axes.Axes, optional
+            Five axes to draw into (position, error, velocity, acceleration, valve input);
+            None makes a new figure.
 
-        fig, ax = plt.subplots(5, 1, figsize=(9, 11), sharex=True)
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure (of ``ax[0]`` when ``ax`` is given).
+        """
+        own = ax is None
+        if own:
+            import matplotlib
+
+            if path is not None:
+                matplotlib.use("Agg", force=False)
+            import matplotlib.pyplot as plt
+
+            fig, ax = plt.subplots(5, 1, figsize=(9, 11), sharex=True)
+        else:
+            ax = list(np.ravel(ax))
+            if len(ax) < 5:
+                raise ValueError(f"ax: 5 axes needed (one per panel), got {len(ax)}")
+            fig = ax[0].figure
         t = self.t
         ax[0].plot(t, self.y_ref * 1e3, "k--", lw=1, label="desired")
         ax[0].plot(t, self.y * 1e3, lw=0.8, label="position")
@@ -152,8 +174,10 @@ class SimulationResult:
             a.grid(alpha=0.3)
         if title:
             fig.suptitle(title)
-        fig.tight_layout()
+        if own:
+            fig.tight_layout()
         if path is not None:
             fig.savefig(path, dpi=110)
-            plt.close(fig)
+            if own:
+                plt.close(fig)
         return fig
