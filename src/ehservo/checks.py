@@ -13,8 +13,23 @@ import numbers
 
 import numpy as np
 
-__all__ = ["add_name", "check_dt", "check_finite", "check_integer", "check_positive",
+__all__ = ["DT_RANGE", "MAX_DURATION_S", "MAX_SUBSTEPS", "add_name", "check_dt", "check_finite",
+           "check_integer", "check_positive",
            "check_state_vector", "lookup_name", "normalise_name", "remove_name"]
+
+
+#: sampling periods [s] accepted everywhere (library and CLI, from this one definition):
+#: diff's reference divides by dt^3, which must stay a normal float, a period below 1 ps
+#: makes the differentiators' gains overflow (the ARD at dt = 1e-300 gives NaN), and a
+#: period beyond 1e9 s (30 years) is a mistake
+DT_RANGE = (1e-12, 1e9)
+#: longest simulated run [s] (``simulate(duration=)``, ``ehservo run --duration``): an hour
+#: at 1 kHz is 3.6e6 ticks, some 600 MB of recorded columns
+MAX_DURATION_S = 3600.0
+#: most plant RK4 sub-steps per control tick (``n_sub``): the integrator raises the count by
+#: itself where the plant is stiff, so more than 1000 (a 1 us step at 1 kHz) only burns time
+#: in a compiled loop that Ctrl-C cannot stop
+MAX_SUBSTEPS = 1000
 
 
 def _real(name: str, value) -> float:
@@ -41,8 +56,11 @@ def check_dt(dt, name: str = "dt") -> float:
     Raises
     ------
     ValueError
-        If ``dt`` is not a number, not finite, or <= 0 (a bool is refused too).
+        If ``dt`` is not a number, not finite, <= 0 or outside :data:`DT_RANGE` (a bool or
+        a string is refused too).
     """
+    if isinstance(dt, str | bytes):
+        raise ValueError(f"{name} must be a number of seconds, got {dt!r}")
     if isinstance(dt, bool | np.bool_):
         raise ValueError(f"{name} must be a number of seconds, got {dt!r}")
     try:
@@ -51,6 +69,9 @@ def check_dt(dt, name: str = "dt") -> float:
         raise ValueError(f"{name} must be a number of seconds, got {dt!r}") from None
     if not math.isfinite(dt) or dt <= 0.0:
         raise ValueError(f"{name} must be a finite sampling period > 0 s, got {dt!r}")
+    if not DT_RANGE[0] <= dt <= DT_RANGE[1]:
+        raise ValueError(f"{name} = {dt!r} s is outside {DT_RANGE[0]:g} .. {DT_RANGE[1]:g} s, "
+                         "the sampling periods ehservo accepts")
     return dt
 
 
@@ -122,7 +143,8 @@ def check_finite(name: str, value, *, minimum: float | None = None) -> float:
     return v
 
 
-def check_integer(name: str, value, *, minimum: int | None = None) -> int:
+def check_integer(name: str, value, *, minimum: int | None = None,
+                  maximum: int | None = None) -> int:
     """Return ``value`` as int after checking it is an integer (not a float, not a bool).
 
     Parameters
@@ -133,6 +155,8 @@ def check_integer(name: str, value, *, minimum: int | None = None) -> int:
         The value.
     minimum : int, optional
         Smallest value allowed.
+    maximum : int, optional
+        Largest value allowed.
 
     Returns
     -------
@@ -144,13 +168,15 @@ def check_integer(name: str, value, *, minimum: int | None = None) -> int:
     TypeError
         If it is not an integer type (``2.0``, ``2.7``, ``True`` and ``"2"`` are refused).
     ValueError
-        If it is below ``minimum``.
+        If it is below ``minimum`` or above ``maximum``.
     """
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
         raise TypeError(f"{name} must be an integer, got {type(value).__name__} {value!r}")
     v = int(value)
     if minimum is not None and v < minimum:
         raise ValueError(f"{name} must be an integer >= {minimum}, got {v}")
+    if maximum is not None and v > maximum:
+        raise ValueError(f"{name} must be an integer <= {maximum}, got {v}")
     return v
 
 

@@ -13,7 +13,24 @@ from .. import __version__
 __all__ = ["main"]
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+#: exit status of a command stopped by Ctrl-C (128 + SIGINT, as a shell reports it)
+EXIT_INTERRUPTED = 130
+
+
+class _Main(click.Group):
+    """The command group; Ctrl-C anywhere in a command (start-up included) exits with status
+    130 and one line on stderr, not click's "Aborted!" and status 1. Commands that have
+    something to save on Ctrl-C (sweep, paper, run's writing) catch it first."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt:
+            click.echo("interrupted", err=True)
+            ctx.exit(EXIT_INTERRUPTED)
+
+
+@click.group(cls=_Main, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, "-V", "--version", prog_name="ehservo")
 def main():
     """ehservo: position control of electrohydraulic servo-actuators with few sensors.

@@ -7,6 +7,10 @@ import sys
 
 import click
 
+# sampling periods [s] that diff and export-c accept: the library's one definition, so that
+# the CLI and the library refuse the same periods
+from ..checks import DT_RANGE
+
 __all__ = ["DT_RANGE", "EXIT_BAD_INPUT", "EXIT_DIVERGED", "InputError", "RegistryChoice", "console",
            "label"]
 
@@ -14,9 +18,6 @@ __all__ = ["DT_RANGE", "EXIT_BAD_INPUT", "EXIT_DIVERGED", "InputError", "Registr
 EXIT_BAD_INPUT = 2
 #: exit status of ``ehservo run`` when the simulated loop diverged (outputs still written)
 EXIT_DIVERGED = 3
-#: sampling periods [s] that diff and export-c accept: diff's reference divides by dt^3, which
-#: must stay a normal float, and a period beyond 1e9 s (30 years) is a mistake
-DT_RANGE = (1e-12, 1e9)
 
 
 class InputError(click.ClickException):

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from ..checks import MAX_DURATION_S  # longest --duration accepted [s]: simulate()'s bound
 from ..control import controller_names, get_controller
 from ..differentiators import get_method, method_names
 from ..io import SignalFileError, read_toml
@@ -26,8 +27,6 @@ __all__ = ["MAX_DURATION_S", "RUN_OUTPUTS", "run"]
 _TABLES = ("plant", "model", "sensors", "ard", "controller")
 #: the files of one run's output folder (replaced together)
 RUN_OUTPUTS = ("metrics.json", "timeseries.csv", "run.png")
-#: longest --duration accepted [s]
-MAX_DURATION_S = 3600.0
 #: start of the metrics window [s] (simulate()'s metrics_from)
 METRICS_FROM_S = 1.0
 

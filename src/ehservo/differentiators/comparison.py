@@ -269,8 +269,11 @@ def build_differentiator(
         raise MethodUnavailable(str(exc)) from None
     orders = [order] + (list(range(order - 1, 0, -1)) if allow_lower_order else [])
     reasons: list[str] = []
+    takes_L = info.needs_L or "L" in info.options  # never an L the class has no use for
     for o in orders:
-        if L is not None:
+        if not takes_L:
+            plan = [("", None)]
+        elif L is not None:
             plan = [("given", L), ("", None)]
         elif info.needs_L:
             plan = [("estimated", None), ("", None)]
@@ -345,6 +348,29 @@ def run_method(method: str, x: np.ndarray, dt: float, order: int, **kwargs) -> M
     return MethodRun(name, o, kw, z, ", ".join(note))
 
 
+def _route_options(names: list[str], options: dict | None) -> dict[str, dict]:
+    """Per method, the options of ``options`` its class takes (``registry`` ``options``).
+
+    Raises
+    ------
+    TypeError
+        if ``options`` is not a dict.
+    ValueError
+        for an option that none of the methods takes (naming it and the methods).
+    """
+    if options is None:
+        options = {}
+    if not isinstance(options, dict):
+        raise TypeError(f"options must be a dict, got {type(options).__name__} {options!r}")
+    infos = {name: get_method(name) for name in names}
+    unused = [k for k in options if not any(k in i.options for i in infos.values())]
+    if unused:
+        raise ValueError(f"option(s) {', '.join(map(repr, unused))} taken by none of the "
+                         f"methods {', '.join(names)}")
+    return {name: {k: v for k, v in options.items() if k in i.options}
+            for name, i in infos.items()}
+
+
 def compare(x, dt, methods: Sequence[str] | None = None, *, order: int = 2,
             L: float | None = None, options: dict | None = None,
             ref_window: int = DEFAULT_REF_WINDOW, allow_lower_order: bool = True,
@@ -372,7 +398,8 @@ def compare(x, dt, methods: Sequence[str] | None = None, *, order: int = 2,
     L : float, optional
         Bound on |f^(order+1)| [U/s^(order+1)] for the methods that need it.
     options : dict, optional
-        Options passed to every method that accepts them.
+        Options, each passed only to the methods whose class takes it (e.g. ``q`` and ``r``
+        to kalman); an option that none of ``methods`` takes is refused.
     ref_window : int
         Odd window of the reference [samples], >= 5.
     allow_lower_order : bool
@@ -380,7 +407,7 @@ def compare(x, dt, methods: Sequence[str] | None = None, *, order: int = 2,
     unit : str, optional
         Unit label U of the signal (labels of :meth:`Comparison.to_pandas` and the plot).
     t : array_like, shape (N,), optional
-        Sample times [s] for the plot (default ``k dt``).
+        Sample times [s] for the plot (default ``k dt``): N finite numbers.
 
     Returns
     -------
@@ -404,15 +431,21 @@ def compare(x, dt, methods: Sequence[str] | None = None, *, order: int = 2,
     if n < ref_window:
         raise ValueError(f"x has {n} samples; the reference needs at least ref_window = "
                          f"{ref_window}")
+    if t is not None:
+        t = np.asarray(t)
+        if t.dtype.kind not in "iuf" or t.shape != (n,) or not np.all(np.isfinite(t)):
+            raise ValueError(f"t must be {n} finite sample times [s] (one per sample of x), "
+                             f"got {t.dtype} of shape {t.shape}")
     names = method_names() if methods is None else [get_method(m).name for m in methods]
+    taken = _route_options(names, options)
     ref = savgol_reference(x, dt, ref_window)
     max_lag = max(1, min(n // 4, 500))
-    kw = dict(L=L, L_estimate=lambda o: estimate_L(ref, o), opts=options,
+    kw = dict(L=L, L_estimate=lambda o: estimate_L(ref, o),
               allow_lower_order=allow_lower_order)
     runs, skipped = [], []
     for name in names:
         try:
-            r = run_method(name, x, dt, order, **kw)
+            r = run_method(name, x, dt, order, opts=taken[name], **kw)
         except MethodUnavailable as exc:
             skipped.append(SkippedMethod(name, str(exc)))
             continue

@@ -13,11 +13,20 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["CField", "CModule", "banner", "literal", "precision_prelude", "struct_fields",
-           "initialiser", "makefile", "write_module", "PRECISIONS"]
+__all__ = ["CField", "CModule", "banner", "comment_text", "literal", "precision_prelude",
+           "struct_fields", "initialiser", "makefile", "write_module", "PRECISIONS",
+           "EXIT_BAD_INPUT", "EXIT_DIVERGED", "FLOAT_MAX", "FLOAT_MIN", "X_MAX_FLOAT",
+           "input_bound", "main_source"]
 
 #: precision name -> C type
 PRECISIONS = {"double": "double", "float": "float"}
+#: largest finite and smallest normal IEEE single-precision magnitudes (FLT_MAX, FLT_MIN)
+FLOAT_MAX = 3.4028234663852886e38
+FLOAT_MIN = 1.1754943508222875e-38
+#: exit statuses of a generated main.c filter (as ``ehservo run``): unusable input line (or
+#: parameters), and estimates / output that left the floating-point range (diverged)
+EXIT_BAD_INPUT = 2
+EXIT_DIVERGED = 3
 
 _MIT = """\
 Permission is hereby granted, free of charge, to any person obtaining a copy of this
@@ -49,6 +58,33 @@ def _licence() -> str:
     return lic.strip() or "MIT"
 
 
+def comment_text(text: str, comment: str = "c") -> str:
+    """One line of text made inert inside a generated comment (paths and options that the
+    user chose, e.g. ``--out`` in the recorded command line).
+
+    Control characters (newline, carriage return, NUL, tab, ...) become visible escapes
+    (``\\n``, ``\\x00``), so the text cannot end the comment line and start a Makefile rule
+    or C code; in C, ``/*``, ``*/`` and ``??`` (a trigraph) are broken apart by a space
+    (``-Wcomment`` / ``-Wtrigraphs`` would fail the strict build); in a Makefile a trailing
+    backslash (which would continue the comment into the next line) is followed by ``.``.
+    """
+    text = str(text)
+    out = []
+    for ch in text:
+        code = ord(ch)
+        if code < 0x20 or 0x7F <= code < 0xA0 or ch in "\u2028\u2029":
+            out.append({"\n": "\\n", "\r": "\\r", "\t": "\\t"}.get(ch, f"\\x{code:02x}"
+                       if code < 0x100 else f"\\u{code:04x}"))
+        else:
+            out.append(ch)
+    text = "".join(out)
+    if comment == "make":
+        return text + "." if text.rstrip().endswith("\\") else text
+    while "/*" in text or "*/" in text or "??" in text:
+        text = text.replace("/*", "/ *").replace("*/", "* /").replace("??", "? ?")
+    return text
+
+
 def banner(filename: str, what: str, meta: dict, comment: str = "c") -> str:
     """Licence, version and options block for the top of a generated file.
 
@@ -77,17 +113,33 @@ def banner(filename: str, what: str, meta: dict, comment: str = "c") -> str:
         "",
         *(_MIT.splitlines() if lic.upper() == "MIT" else [f"Licensed under {lic}."]),
     ]
+    # every line escaped: the command holds user paths and options (issue 24: a newline in
+    # --out must not start a Makefile rule, a '/*' must not trip -Werror=comment)
+    lines = [comment_text(ln, comment) for ln in lines]
     if comment == "make":
         return "\n".join(("# " + ln).rstrip() for ln in lines) + "\n"
-    body = "\n".join((" * " + ln.replace("*/", "* /")).rstrip() for ln in lines)
+    body = "\n".join((" * " + ln).rstrip() for ln in lines)
     return "/*\n" + body + "\n */\n"
 
 
 def literal(value: float, precision: str) -> str:
-    """C literal of a finite number: the shortest round-trip decimal, ``f`` for float."""
+    """C literal of a finite number: the shortest round-trip decimal, ``f`` for float.
+
+    Raises
+    ------
+    ValueError
+        for a non-finite value, and in float for a magnitude above ``FLOAT_MAX`` (the literal
+        would overflow to inf) or a non-zero one below ``FLOAT_MIN`` (it would lose its
+        precision as a subnormal or be truncated to zero): the compiler's ``-Woverflow``
+        would fail the generated Makefile, so generation refuses it instead.
+    """
     v = float(value)
     if not math.isfinite(v):
         raise ValueError(f"cannot export the non-finite value {value!r} as a C constant")
+    if precision == "float" and (abs(v) > FLOAT_MAX or 0.0 < abs(v) < FLOAT_MIN):
+        raise ValueError(f"{v!r} does not fit in single precision (float magnitudes "
+                         f"{FLOAT_MIN:.4g} .. {FLOAT_MAX:.4g}); export in double, or change "
+                         "the value")
     text = repr(v)
     return text + "f" if precision == "float" else text
 
@@ -127,6 +179,7 @@ _PER_LINE = 4
 def initialiser(fields: list[CField], precision: str) -> str:
     """C99 designated initialiser ``{ .a = 1.0, ... }`` of the fields' values (one a line,
     ending in backslashes: it is the body of a macro)."""
+    _check_literals(fields, precision)
     items = []
     for f in fields:
         if f.kind == "int":
@@ -143,6 +196,18 @@ def initialiser(fields: list[CField], precision: str) -> str:
             val = literal(f.value, precision)
         items.append(f"    .{f.name} = {val}")
     return "{ \\\n" + ", \\\n".join(items) + " \\\n}"
+
+
+def _check_literals(fields: list[CField], precision: str) -> None:
+    """Refuse a value that has no C literal in ``precision``, naming its field."""
+    for f in fields:
+        if f.kind == "int":
+            continue
+        for x in (f.value if f.kind.startswith("real[") else (f.value,)):
+            try:
+                literal(x, precision)
+            except ValueError as exc:
+                raise ValueError(f"{f.name} = {exc}") from None
 
 
 def precision_prelude(precision: str) -> str:
@@ -311,15 +376,56 @@ static int read_numbers(const char *line, double *vals, int n, const char **why)
 """
 
 
+def input_bound(precision: str, x_max: float | None = None):
+    """Largest input magnitude a generated filter accepts, and what the bound is.
+
+    ``x_max`` is the method's own bound in double (the ARD's and auto's ``X_MAX``, 1e150:
+    they square their innovations); in float it becomes ``X_MAX_FLOAT`` (1e15, the same
+    margin of 1e4 below the overflow of the squares at ~1.8e19), and without a method bound
+    a float filter still refuses what does not fit in a float (``FLOAT_MAX``). Returns
+    ``(None, "")`` when strtod's own finiteness check is the bound (double, no method bound).
+    """
+    if x_max is not None:
+        bound = X_MAX_FLOAT if precision == "float" else float(x_max)
+        return bound, ("the largest magnitude this method handles exactly (it squares its "
+                       "innovations); rescale the signal (change its unit)")
+    if precision == "float":
+        return FLOAT_MAX, "the largest single-precision (float) number"
+    return None, ""
+
+
+#: the float counterpart of the ARD's X_MAX (see :func:`input_bound`)
+X_MAX_FLOAT = 1e15
+
+
 def main_source(mod_stem: str, banner_text: str, doc: str, n_in: int, setup: str,
-                compute: str, n_out: int, out_expr: str) -> str:
+                compute: str, n_out: int, out_expr: str, *, precision: str = "double",
+                x_max: float | None = None) -> str:
     """A main.c filter: ``n_in`` numbers per line in, ``n_out`` numbers (%.17g) per line out.
 
     ``setup`` declares and initialises what ``compute`` (run once per line, inputs in
     ``in[0..n_in-1]``) needs; ``out_expr(i)`` is the i-th printed value (a C expression).
+
+    Out-of-range input stops the filter the way the Python classes refuse it: a line with a
+    NUL byte, more than 4094 characters, not exactly ``n_in`` finite numbers, or a number
+    above :func:`input_bound` (``x_max``, the method's bound; the float range in float)
+    prints ``<name>: stdin line N: <why>`` on stderr and exits with status 2
+    (``EXIT_BAD_INPUT``); an output that is not finite (the estimates overflowed, as
+    Python's ``DivergedError``) prints ``<name>: stdin line N: diverged: ...`` and exits
+    with status 3 (``EXIT_DIVERGED``). The lines before are printed and flushed.
     """
     fmt = " ".join(["%.17g"] * n_out)
     outs = ", ".join(f"(double){out_expr(i)}" for i in range(n_out))
+    finite = " && ".join(f"isfinite((double){out_expr(i)})" for i in range(n_out))
+    bound, reason = input_bound(precision, x_max)
+    range_check = "" if bound is None else f"""
+        for (i = 0; i < {n_in}; ++i) {{
+            if (fabs(in[i]) > {bound!r}) {{
+                fprintf(stderr, "{mod_stem}: stdin line %lu: |%.17g| exceeds %g, %s\\n",
+                        lineno, in[i], {bound!r}, "{reason}");
+                return {EXIT_BAD_INPUT};
+            }}
+        }}"""
     return f"""{banner_text}
 #include <math.h>
 #include <stdio.h>
@@ -332,34 +438,70 @@ def main_source(mod_stem: str, banner_text: str, doc: str, n_in: int, setup: str
 {doc}
  */
 {MAIN_READER}
+/* Reads one line of stdin (with its newline) into buf, NUL-terminated: its length, or -1 at
+   the end of input, -2 if it is longer than size - 2 characters, -3 if it holds a NUL byte
+   (which would hide the rest of the line from the number reader). */
+static long read_line(char *buf, size_t size)
+{{
+    size_t n = 0;
+    int c = EOF;
+    int nul = 0;
+    while ((c = getchar()) != EOF) {{
+        if (n >= size - 1) {{
+            return -2;
+        }}
+        nul |= c == '\\0';
+        buf[n++] = (char)c;
+        if (c == '\\n') {{
+            break;
+        }}
+    }}
+    if (n == 0 && c == EOF) {{
+        return -1;
+    }}
+    buf[n] = '\\0';
+    return nul ? -3 : (long)n;
+}}
+
 int main(int argc, char **argv)
 {{
     char line[4096];
     unsigned long lineno = 0;
     double in[{n_in}];
+    long len;{"" if bound is None else chr(10) + "    int i;"}
 {setup}
     if (argc > 1) {{
         fprintf(stderr, "usage: %s < input > output\\n%s\\n", argv[0],
                 "({n_in} number(s) per line in, {n_out} per line out; see main.c)");
         return 2;
     }}
-    while (fgets(line, sizeof line, stdin) != NULL) {{
+    while ((len = read_line(line, sizeof line)) != -1) {{
         const char *why = "";
-        size_t len = strlen(line);
         ++lineno;
-        if (len == sizeof line - 1 && line[len - 1] != '\\n') {{
+        if (len == -2) {{
             fprintf(stderr, "{mod_stem}: stdin line %lu: longer than %d characters\\n",
                     lineno, (int)sizeof line - 2);
-            return 2;
+            return {EXIT_BAD_INPUT};
+        }}
+        if (len == -3) {{
+            fprintf(stderr, "{mod_stem}: stdin line %lu: holds a NUL byte (binary data?)\\n",
+                    lineno);
+            return {EXIT_BAD_INPUT};
         }}
         if (blank_line(line)) {{
             continue;
         }}
         if (read_numbers(line, in, {n_in}, &why) != 0) {{
             fprintf(stderr, "{mod_stem}: stdin line %lu: %s\\n", lineno, why);
-            return 2;
-        }}
+            return {EXIT_BAD_INPUT};
+        }}{range_check}
 {compute}
+        if (!({finite})) {{
+            fflush(stdout);
+            fprintf(stderr, "{mod_stem}: stdin line %lu: diverged: %s\\n", lineno,
+                    "the output left the floating-point range (overflow or NaN)");
+            return {EXIT_DIVERGED};
+        }}
         printf("{fmt}\\n", {outs});
     }}
     if (ferror(stdin)) {{

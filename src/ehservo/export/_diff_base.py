@@ -5,6 +5,7 @@ constants and the step function), shared by the templates of :mod:`._ard_c` and
 
 from __future__ import annotations
 
+from ..differentiators.ard import X_MAX
 from ._common import (
     CField,
     CModule,
@@ -15,7 +16,11 @@ from ._common import (
     struct_fields,
 )
 
-__all__ = ["assemble"]
+__all__ = ["INPUT_MAX", "assemble"]
+
+#: exported name -> the largest |sample| its Python class accepts (in double; see
+#: ``_common.input_bound`` for float): the generated filter refuses more, as Python does
+INPUT_MAX = {"ard": X_MAX, "auto": X_MAX}
 
 
 def _fields_block(decls, real):
@@ -177,10 +182,12 @@ size_t {st}_sizeof_params(void)
     mdoc = (f" * Filter: one sample of the signal per line on stdin, the estimates\n"
             f" * \"{heads}\" per line on stdout (%.17g, exactly the doubles computed). Blank\n"
             " * lines and '#' lines are skipped; anything else that is not one finite number\n"
-            " * stops the filter with a message naming the line and exit status 2.")
+            " * (within the method's input range) stops the filter with a message naming the\n"
+            " * line and exit status 2; estimates that leave the floating-point range stop it\n"
+            " * with exit status 3 (diverged).")
     main = main_source(st, banner("main.c", f"stdin -> stdout filter of {st}", meta), mdoc,
                        1, setup, f"        {st}_step(&s, ({T})in[0], out);", n_out,
-                       lambda i: f"out[{i}]")
+                       lambda i: f"out[{i}]", precision=precision, x_max=INPUT_MAX.get(name))
     layout = {"params": [(f.name, f.kind) for f in params],
               "consts": [(n, k) for n, k, _ in consts], "vars": [(n, k) for n, k, _ in vars_]}
     return CModule(name, "differentiator", hdr, src, main, meta, n_in=1, n_out=n_out,

@@ -175,9 +175,9 @@ size_t {st}_sizeof_params(void)
             + "\n * (SI: m, m/s, m/s^2, m/s^3, m, m/s, m/s^2, Pa x 4), the valve input u per "
             "line\n * on stdout (%.17g). Blank lines and '#' lines are skipped; a line "
             "without\n * exactly these 11 finite numbers stops the filter with a message "
-            "naming the\n * line and exit status 2.")
+            "naming the\n * line and exit status 2; a u that is not finite, with exit status 3.")
     main = main_source(st, banner("main.c", f"stdin -> stdout filter of {st}", meta), mdoc,
-                       len(LAW_INPUTS), setup, compute, 1, lambda i: "u")
+                       len(LAW_INPUTS), setup, compute, 1, lambda i: "u", precision=precision)
     return CModule(name, "controller", hdr, src, main, meta, n_in=len(LAW_INPUTS), n_out=1,
                    layout={"params": [(f.name, f.kind) for f in params]})
 

@@ -41,6 +41,8 @@ def _count_lines_utf8(path: Path, start: int) -> int | None:
         with path.open("rb") as fh:
             fh.seek(start)
             while chunk := fh.read(_CHUNK):
+                if b"\0" in chunk:  # binary data: the strict reader refuses it by line
+                    return None
                 n += chunk.count(b"\n")
                 if not (chunk.isascii() and dec.getstate()[0] == b""):
                     dec.decode(chunk)

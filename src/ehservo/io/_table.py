@@ -28,6 +28,9 @@ __all__ = [
     "read_columns",
     "resolve_sep",
     "where",
+    "excerpt",
+    "MAX_CELL_CHARS",
+    "MAX_LINE_CHARS",
 ]
 
 #: cell texts read as "missing" (compared case-insensitively, after stripping blanks)
@@ -44,9 +47,19 @@ SEP_NAMES = {
     "whitespace": "whitespace",
 }
 #: a number as the strict reader accepts it: ASCII decimal, optional sign and exponent (and
-#: inf/infinity, refused later with its own message)
-_NUMBER = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|inf|infinity)",
+#: inf/infinity, refused later with its own message). Written so that matching is linear in
+#: the cell's length (no two adjacent digit runs that could split a run of digits: the older
+#: ``\d+\.?\d*`` took quadratic time to refuse 10 000 digits followed by a letter)
+_NUMBER = re.compile(r"[+-]?(?:(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?|inf|infinity)",
                      re.ASCII | re.IGNORECASE)
+#: longest cell of a column read as numbers [characters, after stripping blanks]: a float64
+#: needs at most ~25; longer cells are refused before any parsing
+MAX_CELL_CHARS = 1000
+#: longest line of a text file [bytes in the first lines, characters in the strict reader]:
+#: a longer one (a file without newlines, binary data) is refused before it is split
+MAX_LINE_CHARS = 16 << 20
+#: characters of a cell or column name quoted in an error message
+_EXCERPT = 40
 _SNIFF_CANDIDATES = ("\t", ",", ";", "|")
 _SNIFF_LINES = 50
 _PARQUET_MAGIC = b"PAR1"
@@ -124,6 +137,14 @@ def _no_field_limit():
         csv.field_size_limit(old)
 
 
+def excerpt(value) -> str:
+    """``repr`` of a cell or name for a message, cut to :data:`_EXCERPT` characters (with the
+    full length) so that a huge cell never floods the terminal."""
+    if isinstance(value, str) and len(value) > _EXCERPT:
+        return f"{value[:_EXCERPT]!r}... ({len(value)} characters)"
+    return repr(value)
+
+
 def where(i: int, lines: np.ndarray | None) -> str:
     """Describe 0-based data-row index ``i`` as ``'row i+1 (line L)'`` (or ``'row i+1'``)."""
     if lines is None:
@@ -157,14 +178,15 @@ def _check_input_path(path: Path) -> None:
 
 
 def _column_error(path: Path, name: str, columns) -> SignalFileError:
-    shown = ", ".join(repr(c) for c in columns[:40])
+    shown = ", ".join(excerpt(c) for c in columns[:40])
     if len(columns) > 40:
         shown += f", ... ({len(columns)} in all)"
     lower = {c.lower(): c for c in columns}
     close = [lower[name.lower()]] if name.lower() in lower else []
     close = close or difflib.get_close_matches(name, list(columns), n=1, cutoff=0.6)
-    hint = f" Did you mean {close[0]!r}?" if close else ""
-    return SignalFileError(f"{path}: no column {name!r}.{hint} Columns in the file: {shown}")
+    hint = f" Did you mean {excerpt(close[0])}?" if close else ""
+    return SignalFileError(f"{path}: no column {excerpt(name)}.{hint} Columns in the file: "
+                           f"{shown}")
 
 
 def _indices(path: Path, header, names) -> dict[str, int]:
@@ -207,19 +229,32 @@ def _sniff(path: Path, lines: list[str]) -> str:
     return ","  # one column
 
 
+def _check_line(path: Path, raw, lnum: int) -> None:
+    """Refuse a line (bytes or str) with a NUL character or longer than MAX_LINE_CHARS."""
+    nul = "\0" if isinstance(raw, str) else b"\0"
+    if nul in raw:
+        raise SignalFileError(f"{path}: line {lnum} holds a NUL byte (binary data?); expected "
+                              "CSV, tab-separated text or Parquet")
+    if len(raw) > MAX_LINE_CHARS:
+        raise SignalFileError(f"{path}: line {lnum} is longer than {MAX_LINE_CHARS} characters "
+                              "(binary data, or a file without line breaks?); expected CSV, "
+                              "tab-separated text or Parquet")
+
+
 def _head(path: Path):
     """The first :data:`_SNIFF_LINES` lines as text, with the byte offset after each; None if
     they are not plain UTF-8 lines ending in newline (the strict reader then decides)."""
     out = []
     with path.open("rb") as fh:
         for k in range(_SNIFF_LINES):
-            raw = fh.readline()
+            raw = fh.readline(MAX_LINE_CHARS + 1)
             if not raw:
                 break
             try:
                 text = raw.decode("utf-8-sig" if k == 0 else "utf-8")
             except UnicodeDecodeError:
                 return None
+            _check_line(path, raw, k + 1)
             if len(text.splitlines()) > 1:  # \r, \x0c, U+2028 ... split lines elsewhere
                 return None
             out.append((text.rstrip("\r\n"), fh.tell()))
@@ -258,7 +293,13 @@ def _read_text_strict(path: Path, names, sep: str | None) -> RawColumns:
             f"{path}: not a UTF-8 text file (undecodable byte at offset {exc.start}); "
             "expected CSV, tab-separated text or Parquet"
         ) from None
+    if "\0" in text:
+        _check_line(path, "\0", text.count("\n", 0, text.index("\0")) + 1)
     lines = text.splitlines()
+    del text
+    for k, ln in enumerate(lines):
+        if len(ln) > MAX_LINE_CHARS:
+            _check_line(path, ln, k + 1)
     if not any(ln.strip() for ln in lines):
         raise SignalFileError(f"{path}: file is empty (only blank lines)")
     delim = sep if sep is not None else _sniff(path, lines)
@@ -394,7 +435,8 @@ def parse_numeric(raw: RawColumns, name: str) -> tuple[np.ndarray, np.ndarray]:
             continue
         if isinstance(c, str):
             text = c.strip()
-            if not _NUMBER.fullmatch(text):  # float() would take "1_000" and non-ASCII digits
+            # float() would take "1_000" and non-ASCII digits; a huge cell is not parsed
+            if len(text) > MAX_CELL_CHARS or not _NUMBER.fullmatch(text):
                 bad.append(i)
                 continue
         elif isinstance(c, (bool, np.bool_)) or not isinstance(c, (int, float, np.number)):
@@ -412,7 +454,7 @@ def parse_numeric(raw: RawColumns, name: str) -> tuple[np.ndarray, np.ndarray]:
         i = bad[0]
         more = f" ({len(bad)} such cells in the column)" if len(bad) > 1 else ""
         raise SignalFileError(
-            f"{raw.path}: column {name!r}, {where(i, raw.lines)}: {cells[i]!r} is not a "
-            f"finite number{more}"
+            f"{raw.path}: column {excerpt(name)}, {where(i, raw.lines)}: {excerpt(cells[i])} "
+            f"is not a finite number{more}"
         )
     return values, missing

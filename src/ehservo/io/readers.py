@@ -211,7 +211,13 @@ def load_signal(
         column that is not strictly increasing or not evenly sampled, too few samples.
     ValueError
         On inconsistent arguments (both or neither of ``time_column``/``dt``, bad ``dt``).
+    TypeError
+        If ``column``, ``time_column`` or ``sep`` is not a str (naming it).
     """
+    for arg, val in (("column", column), ("time_column", time_column), ("sep", sep)):
+        if not (isinstance(val, str) or (val is None and arg != "column")):
+            what = "a delimiter" if arg == "sep" else "a column name"
+            raise TypeError(f"{arg} must be a str ({what}), got {type(val).__name__} {val!r}")
     if (time_column is None) == (dt is None):
         raise ValueError("give exactly one of time_column (a column name) and dt (seconds)")
     if missing not in MISSING_POLICIES:

@@ -6,7 +6,14 @@ import math
 
 import numpy as np
 
-from ..checks import check_dt, check_finite, check_integer, check_state_vector
+from ..checks import (
+    MAX_DURATION_S,
+    MAX_SUBSTEPS,
+    check_dt,
+    check_finite,
+    check_integer,
+    check_state_vector,
+)
 from ..differentiators import Differentiator, get_method, method_names
 from ..differentiators.registry import methods
 from ..plant import N_STATES, BenchParams, SensorParams, Sensors, rest_state
@@ -101,7 +108,8 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
         differentiator object with this ``dt``, or ``"exact"``: the plant's true y, v, a fed
         to the controller (an oracle for studies and plumbing tests, not a differentiator).
     duration : float, optional
-        Simulated time [s], > 0; default ``trajectory.t_end``.
+        Simulated time [s], > 0 and at most ``ehservo.checks.MAX_DURATION_S`` (3600 s);
+        default ``trajectory.t_end``.
     seed : int or numpy.random.Generator
         Sensor noise seed, >= 0 (runs repeat exactly).
     plant_params : BenchParams, optional
@@ -113,7 +121,8 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     dt : float
         Control period [s], > 0 (1 kHz on the bench).
     n_sub : int
-        RK4 sub-steps of the plant per tick, an integer >= 1.
+        RK4 sub-steps of the plant per tick, an integer from 1 to
+        ``ehservo.checks.MAX_SUBSTEPS`` (1000).
     delay : bool
         One-sample computation delay (u_k applied from t_(k+1)).
     sensor_params : SensorParams, optional
@@ -144,8 +153,12 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     ValueError
         For an out-of-range value (e.g. ``n_sub=0``, ``metrics_from=nan``), naming it.
     """
+    if not callable(getattr(trajectory, "evaluate", None)):
+        raise TypeError("trajectory must have evaluate(t) -> (y, v, a, jerk) (e.g. "
+                        "ehservo.trajectories.Sine), got "
+                        f"{type(trajectory).__name__} {trajectory!r}")
     dt = check_dt(dt)
-    n_sub = check_integer("n_sub", n_sub, minimum=1)
+    n_sub = check_integer("n_sub", n_sub, minimum=1, maximum=MAX_SUBSTEPS)
     if not isinstance(delay, bool | np.bool_):
         raise TypeError(f"delay must be a bool, got {type(delay).__name__} {delay!r}")
     if not isinstance(seed, np.random.Generator):
@@ -160,10 +173,15 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     ctrl = _ctrl.make(controller, plant, model_params, controller_options)
     diff, dkind = _make_differentiator(differentiator, dt, differentiator_options)
     if duration is None:
+        if not hasattr(trajectory, "t_end"):
+            raise TypeError(f"trajectory {trajectory!r} has no t_end: give duration")
         duration = float(trajectory.t_end)
     if (isinstance(duration, bool) or not isinstance(duration, int | float | np.number)
             or not (math.isfinite(duration) and duration > 0)):
         raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+    if duration > MAX_DURATION_S:
+        raise ValueError(f"duration {duration:g} s is longer than {MAX_DURATION_S:g} s, the "
+                         "longest run simulated in one call")
     if duration <= metrics_from:
         raise ValueError(f"duration ({duration} s) must exceed metrics_from ({metrics_from} s), "
                          "the start of the metrics window")

@@ -125,6 +125,26 @@ def _candidates(val, default):
     return list(arg)
 
 
+def _check_pairs(where, base, table):
+    """Every pair of fields of ``table`` at every pair of their candidate values, together:
+    the cross-field checks of the dataclass (BenchParams: p_min < pT < pP) see the values
+    that runs would combine, before any run (issue 24: a traceback, or an error row per run)."""
+    cands = {}
+    for k, v in table.items():  # numbers: their extremes (the cross-field checks are orders)
+        c = _candidates(v, getattr(base, k))
+        cands[k] = sorted({min(c), max(c)}) if all(_is_num(x) for x in c) else c[:20]
+    keys = list(cands)
+    for i, k1 in enumerate(keys):
+        for k2 in keys[i + 1:]:
+            for c1 in cands[k1]:
+                for c2 in cands[k2]:
+                    try:
+                        replace(base, **{k1: c1, k2: c2})
+                    except (ValueError, TypeError) as exc:
+                        raise SpecError(f"{where} {k1} = {c1!r} with {k2} = {c2!r}: {exc}"
+                                        ) from None
+
+
 @dataclass(frozen=True)
 class Run:
     """One run of a sweep: its index, combination, draw and noise seed, and its settings."""
@@ -263,6 +283,7 @@ class SweepSpec:
                     replace(base, **{k: c})
                 except (ValueError, TypeError) as exc:
                     raise SpecError(f"{where} {k} = {c!r}: {exc}") from None
+        _check_pairs(where, base, self.tables[table])
 
     def _validate_params(self):
         from ..control import design_params
