@@ -203,7 +203,9 @@ def generate_c(*, method=None, controller=None, dt: float = 1e-3, order: int | N
         The C type of every real number.
     command : str, optional
         The command line recorded in the files' banner (default: the equivalent
-        ``ehservo export-c`` call).
+        ``ehservo export-c`` call); any text: control characters are escaped and comment
+        delimiters broken (:func:`ehservo.export._common.comment_text`), so it cannot
+        reach the code or the Makefile's rules.
 
     Returns
     -------
@@ -213,6 +215,8 @@ def generate_c(*, method=None, controller=None, dt: float = 1e-3, order: int | N
         raise ValueError("give exactly one of method= and controller=")
     if precision not in PRECISIONS:
         raise ValueError(f"precision must be one of {sorted(PRECISIONS)}, got {precision!r}")
+    if command is not None and not isinstance(command, str):
+        raise TypeError(f"command must be a str, got {type(command).__name__} {command!r}")
     if method is not None:
         obj = _build_differentiator(method, dt, order, L, options)
         label = method if isinstance(method, str) else type(obj).__name__
