@@ -343,6 +343,8 @@ def test_simulate_bounds_substeps_and_duration():
         simulate(traj, n_sub=10**9)
     with pytest.raises(ValueError, match="duration"):
         simulate(traj, duration=1e6)
+    with pytest.raises(ValueError, match="sub-steps"):  # 3.6e6 ticks x 1000: ~30 minutes
+        simulate(traj, duration=3600.0, n_sub=1000)
     assert time.perf_counter() - t0 < 5
 
 

@@ -13,9 +13,9 @@ import numbers
 
 import numpy as np
 
-__all__ = ["DT_RANGE", "MAX_DURATION_S", "MAX_SUBSTEPS", "add_name", "check_dt", "check_finite",
-           "check_integer", "check_positive",
-           "check_state_vector", "lookup_name", "normalise_name", "remove_name"]
+__all__ = ["DT_RANGE", "MAX_DURATION_S", "MAX_RK4_STEPS", "MAX_SUBSTEPS", "add_name",
+           "check_dt", "check_finite", "check_integer", "check_positive", "check_state_vector",
+           "lookup_name", "normalise_name", "remove_name"]
 
 
 #: sampling periods [s] accepted everywhere (library and CLI, from this one definition):
@@ -30,6 +30,10 @@ MAX_DURATION_S = 3600.0
 #: itself where the plant is stiff, so more than 1000 (a 1 us step at 1 kHz) only burns time
 #: in a compiled loop that Ctrl-C cannot stop
 MAX_SUBSTEPS = 1000
+#: most plant RK4 sub-steps in one ``simulate`` call (ticks x ``n_sub``): 1e8 take about a
+#: minute (measured 0.48 us per sub-step), the longest a compiled loop that Ctrl-C cannot
+#: stop may run; the longest default run (3600 s at 1 kHz, n_sub = 6) needs 2.2e7
+MAX_RK4_STEPS = 100_000_000
 
 
 def _real(name: str, value) -> float:

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..checks import (
     MAX_DURATION_S,
+    MAX_RK4_STEPS,
     MAX_SUBSTEPS,
     check_dt,
     check_finite,
@@ -122,7 +123,8 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
         Control period [s], > 0 (1 kHz on the bench).
     n_sub : int
         RK4 sub-steps of the plant per tick, an integer from 1 to
-        ``ehservo.checks.MAX_SUBSTEPS`` (1000).
+        ``ehservo.checks.MAX_SUBSTEPS`` (1000); ticks times ``n_sub`` at most
+        ``ehservo.checks.MAX_RK4_STEPS`` (1e8, about a minute of compiled loop).
     delay : bool
         One-sample computation delay (u_k applied from t_(k+1)).
     sensor_params : SensorParams, optional
@@ -186,6 +188,11 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
         raise ValueError(f"duration ({duration} s) must exceed metrics_from ({metrics_from} s), "
                          "the start of the metrics window")
     n = int(round(duration / dt)) + 1
+    if n * n_sub > MAX_RK4_STEPS:
+        raise ValueError(f"duration {duration:g} s at dt = {dt:g} s with n_sub = {n_sub} is "
+                         f"{n * n_sub:.3g} plant sub-steps, more than the {MAX_RK4_STEPS:.0e} "
+                         "of one call (about a minute of a compiled loop that Ctrl-C cannot "
+                         "stop); lower n_sub or split the run")
     t = np.arange(n) * dt
     ref = np.ascontiguousarray(np.column_stack(trajectory.evaluate(t)), dtype=np.float64)
     if ref.shape != (n, 4) or not np.all(np.isfinite(ref)):
