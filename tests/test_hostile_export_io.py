@@ -370,3 +370,18 @@ def test_ctrl_c_during_run_start_up_exits_130(tmp_path):
     assert p.returncode == 130, (out, err)
     assert "Traceback" not in err and "Aborted" not in err and "interrupted" in err
     assert not (tmp_path / "r").exists()
+
+
+def test_long_valid_number_cells_read_alike_on_both_paths(tmp_path):
+    """The pyarrow fast path and the strict reader agree on long valid cells (no length
+    refusal in one only); a blank line inside the data forces the strict reader."""
+    from ehservo.io import read_signal
+
+    cell = "1." + "0" * 100_000 + "1"
+    fast, strict = tmp_path / "f.csv", tmp_path / "s.csv"
+    fast.write_text(f"x\n1\n{cell}\n2\n")
+    strict.write_text(f"x\n1\n\n{cell}\n2\n")
+    t0 = time.perf_counter()
+    for p in (fast, strict):
+        assert read_signal(p, "x", dt=1e-3)[1].tolist() == [1.0, 1.0, 2.0]
+    assert time.perf_counter() - t0 < 10

@@ -29,7 +29,6 @@ __all__ = [
     "resolve_sep",
     "where",
     "excerpt",
-    "MAX_CELL_CHARS",
     "MAX_LINE_CHARS",
 ]
 
@@ -52,11 +51,10 @@ SEP_NAMES = {
 #: ``\d+\.?\d*`` took quadratic time to refuse 10 000 digits followed by a letter)
 _NUMBER = re.compile(r"[+-]?(?:(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?|inf|infinity)",
                      re.ASCII | re.IGNORECASE)
-#: longest cell of a column read as numbers [characters, after stripping blanks]: a float64
-#: needs at most ~25; longer cells are refused before any parsing
-MAX_CELL_CHARS = 1000
-#: longest line of a text file [bytes in the first lines, characters in the strict reader]:
-#: a longer one (a file without newlines, binary data) is refused before it is split
+#: longest line of a text file [bytes in the first lines, characters in the strict reader],
+#: hence of any cell: a longer one (a file without newlines, binary data) is refused before
+#: it is split. (A long cell that is a valid number is read as the fast path reads it:
+#: matching and float() are linear in its length, 10 million digits take 0.02 s.)
 MAX_LINE_CHARS = 16 << 20
 #: characters of a cell or column name quoted in an error message
 _EXCERPT = 40
@@ -435,8 +433,7 @@ def parse_numeric(raw: RawColumns, name: str) -> tuple[np.ndarray, np.ndarray]:
             continue
         if isinstance(c, str):
             text = c.strip()
-            # float() would take "1_000" and non-ASCII digits; a huge cell is not parsed
-            if len(text) > MAX_CELL_CHARS or not _NUMBER.fullmatch(text):
+            if not _NUMBER.fullmatch(text):  # float() would take "1_000" and non-ASCII digits
                 bad.append(i)
                 continue
         elif isinstance(c, (bool, np.bool_)) or not isinstance(c, (int, float, np.number)):
