@@ -122,24 +122,35 @@ def banner(filename: str, what: str, meta: dict, comment: str = "c") -> str:
     return "/*\n" + body + "\n */\n"
 
 
+def _fits_float(v: float) -> bool:
+    """True if the double ``v`` rounds to a finite float, non-zero unless ``v`` is 0."""
+    import numpy as np
+
+    with np.errstate(over="ignore", under="ignore"):
+        f = np.float32(v)
+    return bool(np.isfinite(f)) and (f != 0 or v == 0)
+
+
 def literal(value: float, precision: str) -> str:
     """C literal of a finite number: the shortest round-trip decimal, ``f`` for float.
 
     Raises
     ------
     ValueError
-        for a non-finite value, and in float for a magnitude above ``FLOAT_MAX`` (the literal
-        would overflow to inf) or a non-zero one below ``FLOAT_MIN`` (it would lose its
-        precision as a subnormal or be truncated to zero): the compiler's ``-Woverflow``
-        would fail the generated Makefile, so generation refuses it instead.
+        for a non-finite value, and in float for a value that rounds to inf (a magnitude
+        above ``FLOAT_MAX``) or a non-zero one that rounds to zero (below half the smallest
+        subnormal float, ~7e-46): the compiler's ``-Werror=overflow`` would fail the
+        generated Makefile, so generation refuses it instead. (Subnormal floats, below
+        ``FLOAT_MIN``, compile and are kept, with their lost precision.)
     """
     v = float(value)
     if not math.isfinite(v):
         raise ValueError(f"cannot export the non-finite value {value!r} as a C constant")
-    if precision == "float" and (abs(v) > FLOAT_MAX or 0.0 < abs(v) < FLOAT_MIN):
-        raise ValueError(f"{v!r} does not fit in single precision (float magnitudes "
-                         f"{FLOAT_MIN:.4g} .. {FLOAT_MAX:.4g}); export in double, or change "
-                         "the value")
+    if precision == "float" and not _fits_float(v):
+        raise ValueError(f"{v!r} does not fit in single precision (it would round to "
+                         f"{'inf' if abs(v) > 1.0 else 'zero'}; float magnitudes reach "
+                         f"{FLOAT_MAX:.4g}, and {FLOAT_MIN:.4g} at full precision); export in "
+                         "double, or change the value")
     text = repr(v)
     return text + "f" if precision == "float" else text
 
