@@ -385,3 +385,45 @@ def test_long_valid_number_cells_read_alike_on_both_paths(tmp_path):
     for p in (fast, strict):
         assert read_signal(p, "x", dt=1e-3)[1].tolist() == [1.0, 1.0, 2.0]
     assert time.perf_counter() - t0 < 10
+
+
+def test_simulate_refuses_what_run_refuses():
+    from ehservo.simulation import simulate
+    from ehservo.trajectories import HoldMoveHold, Sine
+
+    with pytest.raises(ValueError, match="stroke"):
+        simulate(Sine(0.2, 1.0, duration=2.0))  # the stroke is +-0.165 m
+    with pytest.raises(ValueError, match="stroke"):
+        simulate(HoldMoveHold(0.2, 0.5))
+    with pytest.raises(ValueError, match="Nyquist"):
+        simulate(Sine(0.01, 600.0, duration=2.0))
+
+
+def test_ctrl_c_interrupts_a_long_simulate_at_once():
+    """1e8 sub-steps (about a minute of compiled loop): SIGINT raises KeyboardInterrupt in
+    the caller within seconds, not after the loop."""
+    code = ("import os, sys, time\n"
+            "from ehservo.simulation import simulate\n"
+            "from ehservo.trajectories import Sine\n"
+            "tr = Sine(0.01, 1.0, duration=2.0)\n"
+            "simulate(tr)\n"  # compiled (or loaded from numba's cache) before 'ready'
+            "print('ready', flush=True)\n"
+            "try:\n"
+            "    simulate(tr, duration=99.0, n_sub=1000)\n"
+            "    print('finished', flush=True)\n"
+            "except KeyboardInterrupt:\n"
+            "    print('interrupted', time.perf_counter(), flush=True)\n"
+            "    os._exit(0)\n")
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout.readline().strip() == "ready", p.stderr.read()
+        time.sleep(0.5)
+        sent = time.perf_counter()
+        p.send_signal(signal.SIGINT)
+        word, when = p.stdout.readline().split()
+        assert word == "interrupted"
+        assert float(when) - sent < 5, float(when) - sent  # measured 0.05 s
+    finally:
+        p.kill()
+        p.wait()

@@ -28,11 +28,11 @@ DT_RANGE = (1e-12, 1e9)
 MAX_DURATION_S = 3600.0
 #: most plant RK4 sub-steps per control tick (``n_sub``): the integrator raises the count by
 #: itself where the plant is stiff, so more than 1000 (a 1 us step at 1 kHz) only burns time
-#: in a compiled loop that Ctrl-C cannot stop
 MAX_SUBSTEPS = 1000
 #: most plant RK4 sub-steps in one ``simulate`` call (ticks x ``n_sub``): 1e8 take about a
-#: minute (measured 0.48 us per sub-step), the longest a compiled loop that Ctrl-C cannot
-#: stop may run; the longest default run (3600 s at 1 kHz, n_sub = 6) needs 2.2e7
+#: minute (measured 0.48 us per sub-step), the longest a compiled loop may keep running after
+#: Ctrl-C has interrupted the call; the longest default run (3600 s at 1 kHz, n_sub = 6)
+#: needs 2.2e7
 MAX_RK4_STEPS = 100_000_000
 
 

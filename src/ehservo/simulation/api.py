@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 
@@ -20,7 +21,8 @@ from ..differentiators.registry import methods
 from ..plant import N_STATES, BenchParams, SensorParams, Sensors, rest_state
 from ..plant.integrate import DEFAULT_SUBSTEPS
 from . import controllers as _ctrl
-from ._kernels import DIFF_EXACT, LOOP_DIFF_KERNELS, REC_COLUMNS, closed_loop
+from ._kernels import DIFF_EXACT, LOOP_DIFF_KERNELS, REC_COLUMNS
+from ._kernels import closed_loop as _closed_loop_kernel
 from .metrics import compute_metrics
 from .result import SimulationResult
 
@@ -83,6 +85,54 @@ def _make_differentiator(spec, dt, options):
     return d, _loop_code(info)
 
 
+def _interruptible(kernel, *args):
+    """``kernel(*args)`` (a ``nogil`` compiled loop) such that Ctrl-C stops the wait at once.
+
+    Called from the main thread, the kernel runs in a worker thread while the main thread
+    waits in short joins, where Python handles SIGINT: the KeyboardInterrupt is raised at
+    once, and the abandoned kernel finishes its (bounded, ``MAX_RK4_STEPS``) work in the
+    background with its result dropped (a process that exits on Ctrl-C, like the CLI, ends
+    it). From any other thread (sweep workers) the kernel is called directly.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return kernel(*args)
+    box = {}
+
+    def work():
+        try:
+            box["out"] = kernel(*args)
+        except BaseException as exc:  # re-raised in the caller's thread
+            box["exc"] = exc
+
+    th = threading.Thread(target=work, name="ehservo-simulate", daemon=True)
+    th.start()
+    while th.is_alive():
+        th.join(0.05)
+    if "exc" in box:
+        raise box["exc"]
+    return box["out"]
+
+
+def closed_loop(*args):
+    """The compiled closed loop (``_kernels.closed_loop``), interruptible by Ctrl-C."""
+    return _interruptible(_closed_loop_kernel, *args)
+
+
+def _check_reference(trajectory, ref, plant, dt):
+    """Refuse a reference the loop cannot follow, as ``ehservo run`` does: one that leaves
+    the stroke (the end stops at +-l/2 from mid-stroke) or a sine at or above the Nyquist
+    frequency of the loop (0.5 / dt)."""
+    half = 0.5 * plant.l
+    peak = float(np.max(np.abs(ref[:, 0])))
+    if peak >= half:
+        raise ValueError(f"trajectory leaves the stroke: |y_d| reaches {peak:.4g} m, the end "
+                         f"stops are at +-{half:.4g} m (plant_params.l / 2) from mid-stroke")
+    freq = getattr(trajectory, "frequency", None)
+    if isinstance(freq, int | float) and freq >= 0.5 / dt:
+        raise ValueError(f"trajectory frequency {freq:g} Hz is not below the Nyquist frequency "
+                         f"{0.5 / dt:g} Hz of the loop (dt = {dt:g} s)")
+
+
 def simulate(trajectory, controller="backstepping", differentiator="ard", *, duration=None,
              seed=0, plant_params=None, model_params=None, dt=1e-3, n_sub=DEFAULT_SUBSTEPS,
              delay=False, sensor_params=None, controller_options=None,
@@ -124,7 +174,8 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     n_sub : int
         RK4 sub-steps of the plant per tick, an integer from 1 to
         ``ehservo.checks.MAX_SUBSTEPS`` (1000); ticks times ``n_sub`` at most
-        ``ehservo.checks.MAX_RK4_STEPS`` (1e8, about a minute of compiled loop).
+        ``ehservo.checks.MAX_RK4_STEPS`` (1e8, about a minute of compiled loop). Ctrl-C
+        interrupts a call from the main thread at once (KeyboardInterrupt).
     delay : bool
         One-sample computation delay (u_k applied from t_(k+1)).
     sensor_params : SensorParams, optional
@@ -191,12 +242,13 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     if n * n_sub > MAX_RK4_STEPS:
         raise ValueError(f"duration {duration:g} s at dt = {dt:g} s with n_sub = {n_sub} is "
                          f"{n * n_sub:.3g} plant sub-steps, more than the {MAX_RK4_STEPS:.0e} "
-                         "of one call (about a minute of a compiled loop that Ctrl-C cannot "
-                         "stop); lower n_sub or split the run")
+                         "of one call (about a minute of compiled loop, which runs to its end "
+                         "even after Ctrl-C); lower n_sub or split the run")
     t = np.arange(n) * dt
     ref = np.ascontiguousarray(np.column_stack(trajectory.evaluate(t)), dtype=np.float64)
     if ref.shape != (n, 4) or not np.all(np.isfinite(ref)):
         raise ValueError("trajectory.evaluate(t) must return 4 finite arrays (y, v, a, jerk)")
+    _check_reference(trajectory, ref, plant, dt)
     x_init = (rest_state(plant, float(ref[0, 0])) if x0 is None
               else check_state_vector("x0", x0, N_STATES))
     sensors = Sensors(plant, seed, sensor_params or SensorParams())
