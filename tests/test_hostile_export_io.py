@@ -187,7 +187,7 @@ def test_huge_digit_cell_fails_fast_with_a_bounded_message(tmp_path):
     with pytest.raises(SignalFileError) as err:
         read_signal(p, "x", dt=1e-3)
     took = time.perf_counter() - t0
-    assert took < 10, took  # measured 0.05 s; the quadratic regex took > 60 s
+    assert took < 10, took  # measured 0.5 s; the quadratic regex took > 60 s
     msg = str(err.value)
     assert "row 2" in msg and "100001 characters" in msg and len(msg) < 300
 
@@ -214,7 +214,7 @@ def test_nul_filled_file_fails_fast_in_little_memory(tmp_path):
     assert r.returncode == 0, r.stderr
     msg, rss_kb = r.stdout.splitlines()
     assert "NUL" in msg and "line 1" in msg and len(msg) < 300
-    assert int(rss_kb) < 600_000, rss_kb  # measured ~150 MB (imports); main: 2.3 GB
+    assert int(rss_kb) < 600_000, rss_kb  # measured 177 MB (113 MB imports); before: 2.3 GB
 
 
 def test_nul_after_the_first_lines_is_refused_by_line(tmp_path):
