@@ -423,7 +423,7 @@ def test_ctrl_c_interrupts_a_long_simulate_at_once():
         p.send_signal(signal.SIGINT)
         word, when = p.stdout.readline().split()
         assert word == "interrupted"
-        assert float(when) - sent < 5, float(when) - sent  # measured 0.05 s
+        assert float(when) - sent < 5, float(when) - sent  # measured 0.2 ms
     finally:
         p.kill()
         p.wait()
