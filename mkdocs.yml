@@ -22,6 +22,7 @@ nav:
       - Sweeps: tutorials/sweeps.md
       - Export to C: tutorials/export-c.md
   - The paper, corrected: paper-corrected.md
+  - Single-rod cylinders: single-rod.md
   - API reference:
       - differentiators: api/differentiators.md
       - plant: api/plant.md

@@ -141,9 +141,10 @@ def error_sensitivity(controller, y0, controller_options=None, params=None, *, d
     A, B, names_x = _plant_yva_spool(plant, float(y0), dry_friction)
     n = A.shape[0]
     # the law reads y, v, a and the pressures; at rest p1 + p2 is constant and
-    # p1 - p2 = (M a + c v) / S (force balance), so dp1 = -dp2 = (M a + c v) / (2 S)
+    # S (p1 - alpha p2) = M a + c v (force balance; alpha = area_ratio, 1 for the double
+    # rod), so dp1 = -dp2 = (M a + c v) / ((1 + alpha) S)
     c = plant.b + (float(friction_dry_slope(0.0, plant.to_array())) if dry_friction else 0.0)
-    k_pl = 0.5 * (g["p1"] - g["p2"])
+    k_pl = (g["p1"] - g["p2"]) / (1.0 + plant.area_ratio)
     Kx = np.zeros(n)
     Kx[0] = g["y"]
     Kx[1] = g["v"] + k_pl * c / plant.S

@@ -86,7 +86,7 @@ from numba import njit
 
 from ehservo.plant import BenchParams, f3_nb, g3_nb
 from ehservo.plant.hydraulics import chamber_volumes
-from ehservo.plant.params import I_BETA, I_M, I_NV, I_R, I_S
+from ehservo.plant.params import I_AR, I_BETA, I_M, I_NV, I_R, I_S
 
 from .registry import register_controller
 
@@ -186,7 +186,7 @@ def backstepping_u(yd, vd, ad, jd, y, v, a, p1, p2, pP, pT, gains, pm):
     g3 = g3_nb(y, p1, p2, pP, pT, branch, pm)
     v1, v2 = chamber_volumes(y, pm)
     g3_nom = (pm[I_S] * pm[I_BETA] / pm[I_M] * pm[I_NV] * pm[I_R]
-              * math.sqrt(max(0.5 * (pP - pT), 0.0)) * (1.0 / v1 + 1.0 / v2))
+              * math.sqrt(max(0.5 * (pP - pT), 0.0)) * (1.0 / v1 + pm[I_AR] / v2))
     g3_eff = max(g3, eps_g * g3_nom)
     u = w / g3_eff
     if not math.isfinite(u):

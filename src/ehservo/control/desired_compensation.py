@@ -112,7 +112,7 @@ from numba import njit
 
 from ehservo.plant import BenchParams, f3_nb, g3_nb
 from ehservo.plant.hydraulics import chamber_volumes
-from ehservo.plant.params import I_BETA, I_M, I_NV, I_R, I_S
+from ehservo.plant.params import I_AR, I_BETA, I_M, I_NV, I_R, I_S
 
 from .backstepping import _check_positive, design_params
 from .registry import register_controller
@@ -131,9 +131,13 @@ G = IntEnum("G", DC_GAINS_LAYOUT, start=0)
 
 @njit(cache=True, error_model="numpy")
 def hydraulic_stiffness_nb(y, pm):
-    """``a2(y) = S^2 beta / M (1/V1 + 1/V2)`` [1/s^2] (omega_h^2) of the model ``pm`` at y [m]."""
+    """``a2(y) = S^2 beta / M (1/V1 + 1/V2)`` [1/s^2] (omega_h^2) of the model ``pm`` at y [m].
+
+    Single rod (``area_ratio`` alpha): ``S^2 beta / M (1/V1 + alpha^2/V2)`` (docs/single-rod.md).
+    """
     v1, v2 = chamber_volumes(y, pm)
-    return pm[I_S] * pm[I_S] * pm[I_BETA] / pm[I_M] * (1.0 / v1 + 1.0 / v2)
+    ar = pm[I_AR]
+    return pm[I_S] * pm[I_S] * pm[I_BETA] / pm[I_M] * (1.0 / v1 + ar * ar / v2)
 
 
 @njit(cache=True, error_model="numpy")
@@ -202,7 +206,7 @@ def desired_compensation_u(yd, vd, ad, jd, y, v, a, p1, p2, pP, pT, gains, pm):
     g3 = g3_nb(y, p1, p2, pP, pT, branch, pm)
     v1, v2 = chamber_volumes(y, pm)
     g3_nom = (pm[I_S] * pm[I_BETA] / pm[I_M] * pm[I_NV] * pm[I_R]
-              * math.sqrt(max(0.5 * (pP - pT), 0.0)) * (1.0 / v1 + 1.0 / v2))
+              * math.sqrt(max(0.5 * (pP - pT), 0.0)) * (1.0 / v1 + pm[I_AR] / v2))
     u = w / max(g3, eps_g * g3_nom)
     if not math.isfinite(u):
         return 0.0

@@ -54,8 +54,10 @@ _MODEL_FIELDS = {
     "pP": "the model's supply pressure, absolute [Pa] (centre leakage), > 0",
     "pT": "the model's tank pressure, absolute [Pa] (centre leakage), > 0",
     "K_c0": "valve-centre leakage per valve [m^3 s^-1 Pa^-1], >= 0",
+    "area_ratio": "chamber 2's area over chamber 1's, A2 / A1 [-] (1: double rod), > 0",
 }
-_POSITIVE = ("M", "S", "l", "beta", "V_D", "R", "n_valves", "v_s", "v_tanh", "pP", "pT")
+_POSITIVE = ("M", "S", "l", "beta", "V_D", "R", "n_valves", "v_s", "v_tanh", "pP", "pT",
+             "area_ratio")
 
 
 def _signature(st, T):
@@ -220,14 +222,17 @@ def _unused_note(model):
 
 
 _BS_HELPERS = r"""
-/* eq. (15), floored at V_D / 10 (hydraulics.py: chamber_volumes) */
+/* eq. (15) with chamber 2's area A2 = area_ratio S, floored at V_D / 10 (hydraulics.py:
+   chamber_volumes) */
 static void chamber_volumes(const P *p, R y, R *v1, R *v2)
 {
     const R S = p->S;
+    const R a2 = S * p->area_ratio;
     const R v0 = p->V_D + RL(0.5) * S * p->l;
+    const R v02 = p->V_D + RL(0.5) * a2 * p->l;
     const R vmin = RL(0.1) * p->V_D;
     *v1 = py_max(v0 + S * y, vmin);
-    *v2 = py_max(v0 - S * y, vmin);
+    *v2 = py_max(v02 - a2 * y, vmin);
 }
 
 /* dh/dv [N s/m] of the smoothed dry friction (hydraulics.py: friction_dry_slope) */
@@ -249,16 +254,18 @@ static R f3(const P *p, R y, R v, R a, R p1, R p2)
     const R M = p->M;
     const R S = p->S;
     const R beta = p->beta;
-    R v1, v2, sig, hdot, f;
+    const R ar = p->area_ratio;
+    R v1, v2, sig, sig1, hdot, f;
     chamber_volumes(p, y, &v1, &v2);
-    sig = RL(1.0) / v1 + RL(1.0) / v2;
+    sig = RL(1.0) / v1 + ar * ar / v2;
+    sig1 = RL(1.0) / v1 + ar / v2;
     hdot = friction_dry_slope(p, v) * a;
     f = (-p->b * a - hdot - S * S * beta * sig * v
-         - S * beta * p->C_leak * sig * (p1 - p2)) / M;
+         - S * beta * p->C_leak * sig1 * (p1 - p2)) / M;
     if (p->K_c0 != RL(0.0)) { /* valve-centre leakage, with the model's pP, pT */
         const R k = p->n_valves * p->K_c0;
         const R sp = p->pP + p->pT;
-        f += S * beta / M * k * ((sp - RL(2.0) * p1) / v1 - (sp - RL(2.0) * p2) / v2);
+        f += S * beta / M * k * ((sp - RL(2.0) * p1) / v1 - ar * (sp - RL(2.0) * p2) / v2);
     }
     return f;
 }
@@ -282,7 +289,7 @@ static R g3(const P *p, R y, R p1, R p2, R pP, R pT, R u)
         c2 = sroot(pP - p2);
     }
     rt = p->n_valves * p->R;
-    return p->S * p->beta / p->M * rt * (c1 / v1 + c2 / v2);
+    return p->S * p->beta / p->M * rt * (c1 / v1 + p->area_ratio * c2 / v2);
 }
 """
 
@@ -306,7 +313,7 @@ _BS_BODY = r"""    const R c1 = p->c1;
     R v1, v2, g3_nom, g3_eff, u;
     chamber_volumes(p, y, &v1, &v2);
     g3_nom = (p->S * p->beta / p->M * p->n_valves * p->R
-              * SQRT(py_max(RL(0.5) * (pP - pT), RL(0.0))) * (RL(1.0) / v1 + RL(1.0) / v2));
+              * SQRT(py_max(RL(0.5) * (pP - pT), RL(0.0))) * (RL(1.0) / v1 + p->area_ratio / v2));
     g3_eff = py_max(g3u, eps_g * g3_nom);
     u = w / g3_eff;"""
 
@@ -409,17 +416,17 @@ _DC_BODY = r"""    const R c1 = p->c1;
     R v1, v2, g3_nom, u;
     chamber_volumes(p, y, &v1, &v2);
     g3_nom = (p->S * p->beta / p->M * p->n_valves * p->R
-              * SQRT(py_max(RL(0.5) * (pP - pT), RL(0.0))) * (RL(1.0) / v1 + RL(1.0) / v2));
+              * SQRT(py_max(RL(0.5) * (pP - pT), RL(0.0))) * (RL(1.0) / v1 + p->area_ratio / v2));
     u = w / py_max(g3u, eps_g * g3_nom);"""
 
 _DC_HELPER = r"""
-/* a2(y) = S^2 beta / M (1/V1 + 1/V2) [1/s^2] (desired_compensation.py:
+/* a2(y) = S^2 beta / M (1/V1 + area_ratio^2/V2) [1/s^2] (desired_compensation.py:
    hydraulic_stiffness_nb) */
 static R hydraulic_stiffness(const P *p, R y)
 {
     R v1, v2;
     chamber_volumes(p, y, &v1, &v2);
-    return p->S * p->S * p->beta / p->M * (RL(1.0) / v1 + RL(1.0) / v2);
+    return p->S * p->S * p->beta / p->M * (RL(1.0) / v1 + p->area_ratio * p->area_ratio / v2);
 }
 """
 

@@ -17,8 +17,21 @@ import numpy as np
 from numba import njit
 
 from .hydraulics import chamber_volumes, friction_dry_slope
-from .model import as_param_array
-from .params import I_B, I_BETA, I_CLEAK, I_KC0, I_M, I_NV, I_PP, I_PT, I_R, I_S, BenchParams
+from .model import as_param_array, rest_state
+from .params import (
+    I_AR,
+    I_B,
+    I_BETA,
+    I_CLEAK,
+    I_KC0,
+    I_M,
+    I_NV,
+    I_PP,
+    I_PT,
+    I_R,
+    I_S,
+    BenchParams,
+)
 
 __all__ = ["chi", "f3", "g3", "LinearModel", "linearize"]
 
@@ -52,19 +65,27 @@ def f3_nb(y, v, a, p1, p2, p):
     the model's pP, pT (:func:`ehservo.plant.hydraulics.valve_centre_leakage`). Inputs:
     position y [m], velocity v [m/s], acceleration a [m/s^2], measured chamber pressures p1,
     p2 [Pa], parameter array p.
+
+    Single rod (``area_ratio`` alpha, ``A2 = alpha S``; docs/single-rod.md, after Yao et al.
+    2000): ``1/V2`` becomes ``alpha^2/V2`` in the stiffness, ``alpha/V2`` in the leakage
+    terms: ``f3 = -(b + h') a / M - S^2 beta / M (1/V1 + alpha^2/V2) v - S beta C_leak / M
+    (1/V1 + alpha/V2) (p1 - p2) + S beta / M n K_c0 [(pP + pT - 2 p1)/V1 - alpha (pP + pT -
+    2 p2)/V2]`` (alpha = 1: the numbers above, bit for bit).
     """
     M = p[I_M]
     S = p[I_S]
     beta = p[I_BETA]
+    ar = p[I_AR]
     v1, v2 = chamber_volumes(y, p)
-    sig = 1.0 / v1 + 1.0 / v2
+    sig = 1.0 / v1 + ar * ar / v2
+    sig1 = 1.0 / v1 + ar / v2
     hdot = friction_dry_slope(v, p) * a
     f = (-p[I_B] * a - hdot - S * S * beta * sig * v
-         - S * beta * p[I_CLEAK] * sig * (p1 - p2)) / M
+         - S * beta * p[I_CLEAK] * sig1 * (p1 - p2)) / M
     if p[I_KC0] != 0.0:
         k = p[I_NV] * p[I_KC0]
         sp = p[I_PP] + p[I_PT]
-        f += S * beta / M * k * ((sp - 2.0 * p1) / v1 - (sp - 2.0 * p2) / v2)
+        f += S * beta / M * k * ((sp - 2.0 * p1) / v1 - ar * (sp - 2.0 * p2) / v2)
     return f
 
 
@@ -73,12 +94,13 @@ def g3_nb(y, p1, p2, pP, pT, u, p):
     """Input gain g3(X) [m/s^3 per unit u] of eqs. (14)/(20): S beta / M (R chi_1/V1 + R chi_2/V2).
 
     ``R = n_valves * R_valve`` (the two valves in parallel); ``u`` only selects the branch of
-    eq. (10) through sign(u). Inputs in m and Pa; parameter array p.
+    eq. (10) through sign(u). Inputs in m and Pa; parameter array p. Single rod
+    (``area_ratio`` alpha): ``S beta / M R (chi_1/V1 + alpha chi_2/V2)`` (docs/single-rod.md).
     """
     v1, v2 = chamber_volumes(y, p)
     c1, c2 = chi_nb(p1, p2, pP, pT, u)
     rt = p[I_NV] * p[I_R]
-    return p[I_S] * p[I_BETA] / p[I_M] * rt * (c1 / v1 + c2 / v2)
+    return p[I_S] * p[I_BETA] / p[I_M] * rt * (c1 / v1 + p[I_AR] * c2 / v2)
 
 
 @njit(cache=True, error_model="numpy")
@@ -207,7 +229,8 @@ def linearize(params=None, *, y0=0.0, form="yva", include_valve=False, dry_frict
               u_sign=1.0):
     """Linearise the actuator at ``(y0, v = 0, balanced pressures)``.
 
-    Operating point: ``S (p1 - p2) = -M g_y`` (pressures hold gravity),
+    Operating point: ``S (p1 - p2) = -M g_y`` (pressures hold gravity; a single rod:
+    ``S (p1 - area_ratio p2) = -M g_y``, docs/single-rod.md),
     ``p1 + p2 = pP + pT`` (symmetric zero-lap valve at null), spool opening ``xs_op`` feeding
     the leakage, ``xs_op = (C_leak + n K_c0) (p1 - p2) / (R_tot chi_1)`` (exact on both
     chambers: chi_1 = chi_2 at balanced pressures), input ``u_op = xs_op + null_bias``. The
@@ -224,7 +247,8 @@ def linearize(params=None, *, y0=0.0, form="yva", include_valve=False, dry_frict
         (linearised eq. (12)-(14); exact for the y-response when C_leak = K_c0 = 0; with
         leakage exact at mid-stroke, where the common-mode pressure decouples, and there
         the leakage enters as ``C_leak + n K_c0`` plus the flow gain's pressure slope at
-        the opening ``xs_op``).
+        the opening ``xs_op``; a single rod's leakage terms are projected on the load force,
+        docs/single-rod.md).
         ``"pressure"``: states [y, v, p1, p2] (plus [xs, vs] if ``include_valve``).
     include_valve : bool
         Append the linear spool model (``form="pressure"`` only).
@@ -233,7 +257,8 @@ def linearize(params=None, *, y0=0.0, form="yva", include_valve=False, dry_frict
         Default False: that slope only describes the presliding regime below v_tanh and would
         dominate a1; in motion the dry friction is a near-constant force.
     u_sign : float
-        Branch of eq. (10) used for the flow gain, +1 or -1 (sign(0) = +1 by eq. (4)).
+        Branch of eq. (10) used for the flow gain, +1 or -1 (sign(0) = +1 by eq. (4)), when
+        the opening at rest is 0; with leakage the opening's own sign decides.
 
     Returns
     -------
@@ -243,16 +268,27 @@ def linearize(params=None, *, y0=0.0, form="yva", include_valve=False, dry_frict
         as_param_array(params))
     arr = p.to_array()
     M, S, beta = p.M, p.S, p.beta
-    dp = -M * p.g_y / S
-    pm = 0.5 * (p.pP + p.pT)
-    p1, p2 = pm + 0.5 * dp, pm - 0.5 * dp
+    ar = p.area_ratio
+    A2 = p.A2
+    if ar == 1.0:
+        dp = -M * p.g_y / S
+        pm = 0.5 * (p.pP + p.pT)
+        p1, p2 = pm + 0.5 * dp, pm - 0.5 * dp
+    else:  # single rod: S (p1 - ar p2) = -M g_y, p1 + p2 = pP + pT (rest_state)
+        _, _, p1, p2, _, _ = rest_state(p, float(y0))
+        dp = p1 - p2
     V1, V2 = chamber_volumes(float(y0), arr)
     rt = p.R_total
     sgn = 1.0 if u_sign >= 0 else -1.0
-    c1, c2 = chi_nb(p1, p2, p.pP, p.pT, sgn)
     kl = p.n_valves * p.K_c0  # valve-centre leakage, per land [m^3 s^-1 Pa^-1]
-    # spool opening at rest: Q1 = Q2 = (C_leak + n K_c0) dp (both chambers agree)
-    xs_op = (p.C_leak + kl) * dp / (rt * c1) if c1 != 0.0 else 0.0
+    # spool opening at rest: Q1 = Q2 = (C_leak + n K_c0) (p1 - p2) (both chambers agree), on
+    # the branch of eq. (10) of its own sign (p1 < p2 for a single rod: a negative opening);
+    # at a non-zero opening the flows are smooth in xs, so that branch also gives the slopes
+    leak = (p.C_leak + kl) * dp
+    if leak != 0.0:
+        sgn = 1.0 if leak > 0.0 else -1.0
+    c1, c2 = chi_nb(p1, p2, p.pP, p.pT, sgn)
+    xs_op = leak / (rt * c1) if c1 != 0.0 else 0.0
     u_op = xs_op + p.null_bias
     kq1, kq2 = rt * c1, rt * c2
     # dQ1/dp1 and dQ2/dp2 at xs_op (zero without leakage), plus the lands' leakage 2 n K_c0
@@ -264,13 +300,24 @@ def linearize(params=None, *, y0=0.0, form="yva", include_valve=False, dry_frict
         kp1 -= 2.0 * kl
         kp2 += 2.0 * kl
     c = p.b + (float(friction_dry_slope(0.0, arr)) if dry_friction else 0.0)
-    # load-flow leakage seen by p1 - p2 at V1 = V2 (exact at mid-stroke): the seal's C_leak
-    # plus the valve's pressure slopes, n K_c0 from the lands and the flow gain's at xs_op
-    cl = p.C_leak + 0.25 * (kp2 - kp1)
-    sig = 1.0 / V1 + 1.0 / V2
-    a1 = c / M + beta * cl * sig
-    a2 = S * S * beta * sig / M + beta * cl * sig * c / M
-    b0 = S * beta / M * (kq1 / V1 + kq2 / V2)
+    if ar == 1.0:
+        # load-flow leakage seen by p1 - p2 at V1 = V2 (exact at mid-stroke): the seal's
+        # C_leak plus the valve's pressure slopes, n K_c0 from the lands and the flow gain's
+        cl = p.C_leak + 0.25 * (kp2 - kp1)
+        sig = 1.0 / V1 + 1.0 / V2
+        a1 = c / M + beta * cl * sig
+        a2 = S * S * beta * sig / M + beta * cl * sig * c / M
+        b0 = S * beta / M * (kq1 / V1 + kq2 / V2)
+    else:
+        # single rod (docs/single-rod.md): the pressure terms of A1 p1' - A2 p2' projected on
+        # the load force F = A1 p1 - A2 p2 = M a + c v (the mean of their slopes along p1 / A1
+        # and -p2 / A2; exact without leakage, and the equal-area formulas above at ar = 1)
+        lam1 = beta * (kp1 / V1 - p.C_leak * (1.0 / V1 + ar / V2))
+        lam2 = beta * (-kp2 / V2 - p.C_leak * (1.0 / (ar * V1) + 1.0 / V2))
+        lam = 0.5 * (lam1 + lam2)
+        a1 = c / M - lam
+        a2 = beta / M * (S * S / V1 + A2 * A2 / V2) - lam * c / M
+        b0 = beta / M * (S * kq1 / V1 + A2 * kq2 / V2)
     x_op = np.array([y0, 0.0, p1, p2, xs_op, 0.0])
     if form == "yva":
         A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, -a2, -a1]])
@@ -279,9 +326,9 @@ def linearize(params=None, *, y0=0.0, form="yva", include_valve=False, dry_frict
     elif form == "pressure":
         A = np.array([
             [0.0, 1.0, 0.0, 0.0],
-            [0.0, -c / M, S / M, -S / M],
+            [0.0, -c / M, S / M, -A2 / M],
             [0.0, -beta * S / V1, beta / V1 * (kp1 - p.C_leak), beta * p.C_leak / V1],
-            [0.0, beta * S / V2, beta * p.C_leak / V2, -beta / V2 * (kp2 + p.C_leak)],
+            [0.0, beta * A2 / V2, beta * p.C_leak / V2, -beta / V2 * (kp2 + p.C_leak)],
         ])
         B = np.array([[0.0], [0.0], [beta * kq1 / V1], [-beta * kq2 / V2]])
         names = ("y", "v", "p1", "p2")

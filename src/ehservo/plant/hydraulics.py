@@ -12,6 +12,7 @@ import numpy as np
 from numba import njit
 
 from .params import (
+    I_AR,
     I_B,
     I_CSTOP,
     I_FC,
@@ -81,7 +82,9 @@ def valve_flows(xs, p1, p2, p):
     Returns
     -------
     Q1 : float
-        Flow into chamber 1 [m^3/s].
+        Flow into chamber 1 [m^3/s]. The valve is symmetric (equal metering lands), so a
+        single-rod cylinder (``area_ratio`` != 1) has the same orifice flows: only what the
+        chambers do with them differs (docs/single-rod.md).
     Q2 : float
         Flow out of chamber 2 [m^3/s]. With ``R_tot = n_valves R``:
         ``Q1 = R_tot chi_1 xs``, ``Q2 = R_tot chi_2 xs`` (eq. (9)).
@@ -154,12 +157,17 @@ def friction_total(v, p):
 def chamber_volumes(y, p):
     """Chamber volumes [m^3], eq. (15): ``V1 = V0 + S y``, ``V2 = V0 - S y``, V0 = V_D + S l/2.
 
-    Floored at ``V_D / 10`` so an end-stop penetration cannot make them vanish.
+    With unequal areas (single rod, ``area_ratio = A2 / A1``, docs/single-rod.md) chamber 2
+    has ``A2 = area_ratio S``: ``V2 = V_D + A2 l / 2 - A2 y`` (the same numbers as eq. (15)
+    for ``area_ratio = 1``, bit for bit). Floored at ``V_D / 10`` so an end-stop
+    penetration cannot make them vanish.
     """
     S = p[I_S]
+    a2 = S * p[I_AR]
     v0 = p[I_VD] + 0.5 * S * p[I_L]
+    v02 = p[I_VD] + 0.5 * a2 * p[I_L]
     vmin = 0.1 * p[I_VD]
-    return max(v0 + S * y, vmin), max(v0 - S * y, vmin)
+    return max(v0 + S * y, vmin), max(v02 - a2 * y, vmin)
 
 
 @njit(cache=True, error_model="numpy")

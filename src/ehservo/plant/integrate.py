@@ -35,6 +35,7 @@ from ..checks import check_dt, check_integer, check_state_vector
 from .hydraulics import spool_accel, spool_play
 from .model import N_STATES, X, as_param_array, rhs_scalar
 from .params import (
+    I_AR,
     I_B,
     I_BETA,
     I_CLEAK,
@@ -109,7 +110,8 @@ def stable_substeps(y, v, dt, p):
     yb = abs(y) + abs(v) * dt
     v0 = p[I_VD] + S * half
     vmin_floor = 0.1 * p[I_VD]
-    v_small = max(v0 - S * yb, vmin_floor)
+    a2 = S * p[I_AR]  # single rod: chamber 2's area (docs/single-rod.md)
+    v_small = max(min(v0 - S * yb, p[I_VD] + a2 * half - a2 * yb), vmin_floor)
     v_big = v0 + S * yb
     lam_p = beta / v_small * (p[I_NV] * p[I_R] / np.sqrt(p[I_PREG]) + p[I_CLEAK]
                               + 2.0 * p[I_NV] * p[I_KC0])

@@ -14,8 +14,9 @@ State vector ``x`` (shape (6,), SI):
 ====  =====  ===========================================================
 
 Equations: eq. (7) with friction opposing motion and end stops,
-``M v' = S (p1 - p2) - h(v) - b v + M g_y + F_stop(y, v)``; eqs. (9)-(10) with a regularised
-root; eq. (15); ``p1' = beta/V1 (Q1 - S v - Q_L)``, ``p2' = beta/V2 (-Q2 + S v + Q_L)`` with
+``M v' = A1 p1 - A2 p2 - h(v) - b v + M g_y + F_stop(y, v)``; eqs. (9)-(10) with a regularised
+root; eq. (15); ``p1' = beta/V1 (Q1 - A1 v - Q_L)``, ``p2' = beta/V2 (-Q2 + A2 v + Q_L)``
+(``A1 = S``, ``A2 = area_ratio S``: equal for the paper's double rod; docs/single-rod.md), with
 ``Q_L = C_leak (p1 - p2)`` (piston seal) and Q1, Q2 including the valve-centre leakage
 (:func:`ehservo.plant.hydraulics.valve_centre_leakage`, ``K_c0``). The spool command is
 ``sat(u) - null_bias``. ``u`` here is the input AFTER the play of ``hysteresis`` (a
@@ -41,6 +42,7 @@ from .hydraulics import (
     valve_flows,
 )
 from .params import (
+    I_AR,
     I_BETA,
     I_CLEAK,
     I_GY,
@@ -101,7 +103,8 @@ def rhs_scalar(y, v, p1, p2, xs, vs, u, p):
     ql = p[I_CLEAK] * (p1 - p2)
     v1, v2 = chamber_volumes(y, p)
     dp1 = beta / v1 * (q1 - S * v - ql)
-    dp2 = beta / v2 * (-q2 + S * v + ql)
+    ar = p[I_AR]  # single rod: A2 = ar S (docs/single-rod.md); ar = 1 is bit-identical
+    dp2 = beta / v2 * (-q2 + S * ar * v + ql)
     # one-sided derivatives keep p in [p_min, pP] (cavitation floor / supply ceiling)
     pmin = p[I_PMIN]
     pP = p[I_PP]
@@ -109,7 +112,7 @@ def rhs_scalar(y, v, p1, p2, xs, vs, u, p):
         dp1 = 0.0
     if (p2 <= pmin and dp2 < 0.0) or (p2 >= pP and dp2 > 0.0):
         dp2 = 0.0
-    force = S * (p1 - p2) - friction_total(v, p) + M * p[I_GY] + stop_force(y, v, p)
+    force = S * (p1 - ar * p2) - friction_total(v, p) + M * p[I_GY] + stop_force(y, v, p)
     return v, force * (1.0 / M), dp1, dp2, vs, spool_accel(xs, vs, u, p)
 
 
@@ -171,11 +174,18 @@ def rest_state(params=None, y=0.0):
 
     ``p1 + p2 = pP + pT`` and ``S (p1 - p2) = -M g_y`` (u = 0 keeps this equilibrium
     without leakage and null bias; with them the input that holds it is ``linearize(...).u_op``
-    and ``ehservo.experiments.imperfections.rest_input``). Returns a (6,) float64 array.
+    and ``ehservo.experiments.imperfections.rest_input``). A single rod (``area_ratio`` alpha)
+    holds ``S (p1 - alpha p2) = -M g_y`` with the same ``p1 + p2 = pP + pT`` (both chambers'
+    valve and leakage flows then balance with one spool opening, docs/single-rod.md).
+    Returns a (6,) float64 array.
     """
     p = BenchParams() if params is None else params
     if not isinstance(p, BenchParams):
         p = BenchParams.from_array(as_param_array(p))
+    if p.area_ratio != 1.0:
+        ps = p.pP + p.pT
+        p1 = (-p.M * p.g_y / p.S + p.area_ratio * ps) / (1.0 + p.area_ratio)
+        return np.array([y, 0.0, p1, ps - p1, 0.0, 0.0])
     dp = -p.M * p.g_y / p.S
     pm = 0.5 * (p.pP + p.pT)
     return np.array([y, 0.0, pm + 0.5 * dp, pm - 0.5 * dp, 0.0, 0.0])

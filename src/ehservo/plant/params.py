@@ -42,7 +42,7 @@ F_HYD_PAPER = 285.0
 Y_HYD_PAPER = 0.03
 
 
-def dead_volume_for_frequency(f_hz, y, *, beta, S, M, l):
+def dead_volume_for_frequency(f_hz, y, *, beta, S, M, l, area_ratio=1.0):
     """Dead volume V_D [m^3] per chamber giving the hydraulic natural frequency ``f_hz`` at ``y``.
 
     Solves ``(2 pi f)^2 = beta S^2 / M (1/V1(y) + 1/V2(y))`` with eq. (15),
@@ -63,12 +63,18 @@ def dead_volume_for_frequency(f_hz, y, *, beta, S, M, l):
         Moving mass [kg].
     l : float
         Stroke [m].
+    area_ratio : float
+        ``A2 / A1`` [-] (single rod, docs/single-rod.md): then ``(2 pi f)^2 = beta / M
+        (A1^2 / V1 + A2^2 / V2)`` is solved for ``V_D`` by bisection (``scipy.optimize.
+        brentq``); 1 (default) gives the closed form above.
 
     Raises
     ------
     ValueError
         If no positive dead volume achieves ``f_hz`` (beta too low or stroke too long).
     """
+    if area_ratio != 1.0:
+        return _dead_volume_unequal(f_hz, y, beta=beta, S=S, M=M, l=l, alpha=area_ratio)
     sig = (2.0 * math.pi * f_hz) ** 2 * M / (beta * S * S)
     sy = S * y
     v0 = (1.0 + math.sqrt(1.0 + sig * sig * sy * sy)) / sig
@@ -79,6 +85,28 @@ def dead_volume_for_frequency(f_hz, y, *, beta, S, M, l):
             f"(V0 would be {v0:.4g} m^3 < S l / 2 = {S * l / 2:.4g} m^3); raise beta"
         )
     return v_d
+
+
+def _dead_volume_unequal(f_hz, y, *, beta, S, M, l, alpha):
+    from scipy.optimize import brentq
+
+    a2 = alpha * S
+    w2 = (2.0 * math.pi * f_hz) ** 2
+
+    def gap(v_d):
+        v1 = v_d + S * (0.5 * l + y)
+        v2 = v_d + a2 * (0.5 * l - y)
+        return beta / M * (S * S / v1 + a2 * a2 / v2) - w2
+
+    lo = 1e-12
+    if gap(lo) <= 0.0:
+        raise ValueError(
+            f"no positive dead volume gives {f_hz} Hz at y={y} m with beta={beta} Pa and "
+            f"area_ratio={alpha} (the frequency at V_D -> 0 is lower); raise beta")
+    hi = 1.0
+    while gap(hi) > 0.0:
+        hi *= 10.0
+    return brentq(gap, lo, hi, xtol=1e-18, rtol=1e-14)
 
 
 def centre_leakage_coefficient(Q_c, p_s):
@@ -162,10 +190,13 @@ class BenchParams:
     null_bias: float = 0.0  # null bias [fraction of rated input]; MOOG G761: null shift < 2 %
     hysteresis: float = 0.0  # input play, full width [-]; G761: threshold < 0.5 %, hyst. < 3 %
     K_c0: float = 0.0  # valve-centre leak per valve [m^3/(s Pa)]; Merritt K_c0 = Q_c / (2 p_s)
+    # ---- single-rod cylinders (issue 19); 1 = the paper's double rod ----
+    area_ratio: float = 1.0  # chamber 2's annular area over chamber 1's, A2 / A1 [-] (A1 = S)
 
     def __post_init__(self):
         positive = (
-            "M S l beta V_D R n_valves pP pT p_reg v_s v_tanh omega_v zeta_v rate_v".split()
+            "M S l beta V_D R n_valves pP pT p_reg v_s v_tanh omega_v zeta_v rate_v area_ratio"
+            .split()
         )
         nonneg = "p_min C_leak F_C F_S b k_stop c_stop hysteresis K_c0".split()
         for f in fields(self):
@@ -189,6 +220,9 @@ class BenchParams:
         if not abs(self.null_bias) <= 0.25:
             raise ValueError(f"BenchParams.null_bias must be in [-0.25, 0.25] (fraction of rated "
                              f"input; a larger bias is a faulty valve), got {self.null_bias!r}")
+        if not self.area_ratio <= 10.0:
+            raise ValueError(f"BenchParams.area_ratio must be in (0, 10] (A2 / A1: 0.6 for a "
+                             f"63/40 mm single rod, 1 for a double rod), got {self.area_ratio!r}")
         if not self.hysteresis <= 0.5:
             raise ValueError(f"BenchParams.hysteresis must be in [0, 0.5] (full width, fraction "
                              f"of rated input), got {self.hysteresis!r}")
@@ -221,8 +255,18 @@ class BenchParams:
     # ---- derived quantities -------------------------------------------------------------
     @property
     def V0(self):
-        """Chamber volume at mid-stroke [m^3], eq. (15): ``V0 = V_D + S l / 2``."""
+        """Chamber-1 volume at mid-stroke [m^3], eq. (15): ``V0 = V_D + S l / 2``."""
         return self.V_D + self.S * self.l / 2.0
+
+    @property
+    def A1(self):
+        """Piston area of chamber 1 [m^2] (the one that grows with y): ``S``."""
+        return self.S
+
+    @property
+    def A2(self):
+        """Piston area of chamber 2 [m^2]: ``area_ratio * S`` (``S`` for the double rod)."""
+        return self.S * self.area_ratio
 
     @property
     def R_total(self):
@@ -230,8 +274,13 @@ class BenchParams:
         return self.n_valves * self.R
 
     def volumes(self, y):
-        """Chamber volumes ``(V1, V2)`` [m^3] at position ``y`` [m], eq. (15)."""
-        return self.V0 + self.S * np.asarray(y), self.V0 - self.S * np.asarray(y)
+        """Chamber volumes ``(V1, V2)`` [m^3] at position ``y`` [m], eq. (15) with unequal
+        areas: ``V1 = V_D + A1 (l/2 + y)``, ``V2 = V_D + A2 (l/2 - y)`` (docs/single-rod.md)."""
+        y = np.asarray(y)
+        if self.area_ratio == 1.0:
+            return self.V0 + self.S * y, self.V0 - self.S * y
+        a2 = self.A2
+        return self.V0 + self.S * y, (self.V_D + 0.5 * a2 * self.l) - a2 * y
 
     def to_array(self):
         """Parameters as a float64 array of shape ``(N_PARAMS,)``, layout ``PARAM_NAMES``."""
@@ -271,7 +320,8 @@ class BenchParams:
         if "V_D" in overrides:
             raise ValueError("BenchParams.V_D is computed by with_natural_frequency; omit it")
         base = cls(**overrides)
-        v_d = dead_volume_for_frequency(f_hz, y, beta=base.beta, S=base.S, M=base.M, l=base.l)
+        v_d = dead_volume_for_frequency(f_hz, y, beta=base.beta, S=base.S, M=base.M, l=base.l,
+                                        area_ratio=base.area_ratio)
         return replace(base, V_D=v_d)
 
 
@@ -283,7 +333,7 @@ N_PARAMS = len(PARAM_NAMES)
 (
     I_M, I_S, I_L, I_BETA, I_VD, I_R, I_NV, I_PP, I_PT, I_PMIN, I_PREG, I_CLEAK, I_FC, I_FS,
     I_VS, I_VTANH, I_B, I_GY, I_WV, I_ZV, I_RV, I_KSTOP, I_CSTOP,
-    I_NULLB, I_HYST, I_KC0,
+    I_NULLB, I_HYST, I_KC0, I_AR,
 ) = range(N_PARAMS)  # fmt: skip
 
 
@@ -291,7 +341,9 @@ def natural_frequency(params=None, y=Y_HYD_PAPER):
     """Hydraulic natural frequency [Hz] at position ``y`` [m] (from mid-stroke).
 
     ``f = sqrt(beta S^2 / M (1/V1(y) + 1/V2(y))) / (2 pi)`` with eq. (15); the third row of
-    eq. (13) (spring term) over ``M``. Accepts scalar or array ``y`` (same shape out).
+    eq. (13) (spring term) over ``M``; a single rod (``area_ratio`` alpha) has
+    ``beta S^2 / M (1/V1 + alpha^2/V2)`` (docs/single-rod.md). Accepts scalar or array ``y``
+    (same shape out).
 
     Examples
     --------
@@ -300,6 +352,7 @@ def natural_frequency(params=None, y=Y_HYD_PAPER):
     """
     p = BenchParams() if params is None else params
     v1, v2 = p.volumes(y)
-    w2 = p.beta * p.S**2 / p.M * (1.0 / v1 + 1.0 / v2)
+    ar = p.area_ratio
+    w2 = p.beta * p.S**2 / p.M * (1.0 / v1 + (1.0 / v2 if ar == 1.0 else ar * ar / v2))
     f = np.sqrt(w2) / (2.0 * math.pi)
     return float(f) if np.ndim(f) == 0 else f
