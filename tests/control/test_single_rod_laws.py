@@ -148,7 +148,6 @@ def test_error_sensitivity_poles_single_rod():
     roots of the law's error polynomial (as tests/control/test_desired_compensation.py for
     the double rod)."""
     import control
-
     from ehservo.analysis import error_sensitivity
 
     plant = BenchParams(b=0.0, omega_v=2 * math.pi * 50e3, area_ratio=0.6)

@@ -110,6 +110,10 @@ def test_linearize_pressure_form_is_the_jacobian(ar, y0):
     np.testing.assert_allclose(lm.B[:, 0] / scale[:, 0], J[:, 4] / scale[:, 0], atol=1e-6)
 
 
+def _tf(m, s):
+    return (m.C @ np.linalg.solve(s * np.eye(m.A.shape[0]) - m.A, m.B))[0, 0]
+
+
 @pytest.mark.parametrize("ar", (0.6, 0.5))
 def test_linearize_yva_is_the_pressure_form_without_leakage(ar):
     """Without leakage the [y, v, a] model has the pressure form's y-response exactly: the
@@ -119,8 +123,7 @@ def test_linearize_yva_is_the_pressure_form_without_leakage(ar):
         yva = linearize(p, y0=y0)
         pf = linearize(p, y0=y0, form="pressure")
         for s in (10j, 300j, 2000j, 1e4j):
-            G = lambda m: (m.C @ np.linalg.solve(s * np.eye(m.A.shape[0]) - m.A, m.B))[0, 0]  # noqa: E731
-            assert G(yva) == pytest.approx(G(pf), rel=1e-9)
+            assert _tf(yva, s) == pytest.approx(_tf(pf, s), rel=1e-9)
         # the hydraulic frequency is sqrt(a2): natural_frequency's beta/M (A1^2/V1 + A2^2/V2)
         assert math.sqrt(yva.a2) / (2 * math.pi) == pytest.approx(natural_frequency(p, y0))
 
