@@ -17,6 +17,8 @@ and the jerk a_d'.
 - :class:`Septic`: 7th-order rest-to-rest polynomial, C3 (jerk continuous, zero at the ends),
   ``v_max = 2.1875 D / T``; the paper's numbers imply the quintic, not this one.
 - :class:`HoldMoveHold`: hold, rest-to-rest move, hold (for static-error measurement).
+- :class:`Tabulated`: a recorded or planned profile (samples t, y; a quintic spline gives
+  v, a and the jerk), checked against the stroke and the valve's capacity.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ __all__ = [
     "Quintic",
     "Septic",
     "HoldMoveHold",
+    "Tabulated",
 ]
 
 #: [m] our choice (the printed 330 mm does not fit the stroke; see the module docstring)
@@ -268,3 +271,169 @@ class HoldMoveHold(_Trajectory):
         """
         t = np.asarray(t, dtype=np.float64)
         return (t >= self.t_move_end + settle) & (t <= self.t_end)
+
+
+class Tabulated(_Trajectory):
+    """A recorded or planned reference: samples ``(t, y)`` made smooth by a quintic spline.
+
+    The spline is a quintic B-spline (degree 5, so y, v, a and the jerk the laws need are
+    continuous, the jerk with a continuous slope): with ``smoothing = 0`` (default, for a
+    planned profile) the interpolating spline of the samples
+    (``scipy.interpolate.make_interp_spline(t, y, k=5)``, not-a-knot ends); with
+    ``smoothing > 0`` [m] (for a measured, noisy record) the quintic smoothing spline of
+    FITPACK (``scipy.interpolate.UnivariateSpline(t, y, k=5, s=N smoothing^2)``), whose
+    RMS deviation from the samples is ``smoothing``: give the record's noise RMS. Before
+    ``t[0]`` and after ``t[-1]`` the reference holds its end value at rest (a record that
+    does not start and end at rest then jumps in v, a and the jerk there).
+
+    Parameters
+    ----------
+    t : array_like
+        Shape (N,), N >= 6, strictly increasing sample times [s].
+    y : array_like
+        Shape (N,), positions from mid-stroke [m].
+    smoothing : float
+        RMS deviation allowed from the samples [m], >= 0 (0: interpolate).
+    params : BenchParams or None
+        The bench whose stroke and valve capacity the reference is checked against (None:
+        the paper's bench, ``BenchParams()``).
+    margin : float
+        Distance kept from each end of the stroke [m], >= 0: ``|y| <= l / 2 - margin``.
+    velocity_fraction : float
+        Largest fraction of :meth:`ehservo.plant.BenchParams.velocity_capacity` (each
+        direction) the reference's velocity may reach, in (0, 1].
+    check : bool
+        Check the stroke and the valve capacity (default True).
+
+    Raises
+    ------
+    ValueError
+        Naming the argument: shapes, non-finite values, non-increasing ``t``, a reference
+        that leaves the stroke or is faster than the valve allows.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 2.0, 2001)
+    >>> ref = Tabulated(t, 0.02 * np.sin(np.pi * t))
+    >>> round(ref.evaluate(0.5)[1], 6)          # v = 0.02 pi cos(pi / 2)
+    0.0
+    """
+
+    def __init__(self, t, y, *, smoothing=0.0, params=None, margin=0.005,
+                 velocity_fraction=0.9, check=True):
+        t = np.asarray(t, dtype=np.float64)
+        y = np.asarray(y, dtype=np.float64)
+        for name, arr in (("t", t), ("y", y)):
+            if arr.ndim != 1:
+                raise ValueError(f"Tabulated.{name} must be 1-D, got shape {arr.shape}")
+            bad = np.flatnonzero(~np.isfinite(arr))
+            if bad.size:
+                raise ValueError(f"Tabulated.{name} has non-finite values (first at index "
+                                 f"{bad[0]}: {arr[bad[0]]!r})")
+        if t.shape != y.shape:
+            raise ValueError(f"Tabulated.t and y must have the same length, got {t.size} "
+                             f"and {y.size}")
+        if t.size < 6:
+            raise ValueError(f"Tabulated.t needs at least 6 samples (quintic spline), got "
+                             f"{t.size}")
+        step = np.diff(t)
+        if np.any(step <= 0):
+            k = int(np.flatnonzero(step <= 0)[0]) + 1
+            raise ValueError(f"Tabulated.t must be strictly increasing; t[{k}] = {t[k]!r} "
+                             f"<= t[{k - 1}] = {t[k - 1]!r}")
+        for name, val, lo in (("smoothing", smoothing, 0.0), ("margin", margin, 0.0)):
+            if not (isinstance(val, (int, float, np.floating)) and math.isfinite(val)
+                    and val >= lo):
+                raise ValueError(f"Tabulated.{name} must be a finite number >= 0, got {val!r}")
+        if not (isinstance(velocity_fraction, (int, float, np.floating))
+                and 0.0 < velocity_fraction <= 1.0):
+            raise ValueError(f"Tabulated.velocity_fraction must be in (0, 1], got "
+                             f"{velocity_fraction!r}")
+        from scipy.interpolate import UnivariateSpline, make_interp_spline
+
+        self.smoothing = float(smoothing)
+        if self.smoothing == 0.0:
+            spl = make_interp_spline(t, y, k=5)
+            self._d = [spl] + [spl.derivative(n) for n in (1, 2, 3)]
+        else:
+            spl = UnivariateSpline(t, y, k=5, s=t.size * self.smoothing ** 2)
+            self._d = [spl] + [spl.derivative(n) for n in (1, 2, 3)]
+        self.t0 = float(t[0])
+        self.t_end = float(t[-1])
+        self.n_samples = int(t.size)
+        self._ends = (float(self._d[0](self.t0)), float(self._d[0](self.t_end)))
+        if check:
+            self._check(t, params, float(margin), float(velocity_fraction))
+
+    def _check(self, t, params, margin, fraction):
+        from .plant import BenchParams
+
+        p = BenchParams() if params is None else params
+        if not isinstance(p, BenchParams):
+            raise ValueError(f"Tabulated.params must be a BenchParams or None, got "
+                             f"{type(p).__name__}")
+        # the samples and the midpoints between them (where a spline overshoots)
+        tt = np.sort(np.concatenate([t, 0.5 * (t[1:] + t[:-1])]))
+        y, v = self._d[0](tt), self._d[1](tt)
+        lim = 0.5 * p.l - margin
+        k = int(np.argmax(np.abs(y)))
+        if abs(y[k]) > lim:
+            raise ValueError(f"Tabulated.y leaves the stroke: {y[k]:.6g} m at t = {tt[k]:.6g} s"
+                             f" is beyond |y| <= l/2 - margin = {lim:.6g} m (params.l = "
+                             f"{p.l:g} m, margin = {margin:g} m)")
+        v_ext, v_ret = p.velocity_capacity()
+        for sign, cap, word in ((1.0, v_ext, "extending"), (-1.0, v_ret, "retracting")):
+            k = int(np.argmax(sign * v))
+            if sign * v[k] > fraction * cap:
+                raise ValueError(
+                    f"Tabulated.y is too fast {word}: |v| = {abs(v[k]):.4g} m/s at t = "
+                    f"{tt[k]:.6g} s exceeds velocity_fraction = {fraction:g} of the valve's "
+                    f"capacity {cap:.4g} m/s (BenchParams.velocity_capacity)")
+
+    @classmethod
+    def from_file(cls, path, column="y", time_column="t", **kwargs):
+        """Read the samples from a CSV, tab-separated or Parquet file (:mod:`ehservo.io`).
+
+        Parameters
+        ----------
+        path : str or Path
+            The file (header line with the column names; times evenly spaced, see
+            :func:`ehservo.io.load_signal`).
+        column : str
+            Position column [m].
+        time_column : str
+            Time column [s].
+        **kwargs
+            Options of :class:`Tabulated` (``smoothing``, ``params``, ``margin``,
+            ``velocity_fraction``, ``check``).
+
+        Raises
+        ------
+        SignalFileError
+            For the file (naming it, the column and the row).
+        ValueError
+            For the reference (see :class:`Tabulated`).
+        """
+        from .io import load_signal
+
+        sig = load_signal(path, column, time_column, min_samples=6)
+        return cls(sig.t, sig.x, **kwargs)
+
+    def __repr__(self):
+        return (f"Tabulated(n_samples={self.n_samples}, t0={self.t0:g}, t_end={self.t_end:g}, "
+                f"smoothing={self.smoothing:g})")
+
+    def evaluate(self, t):
+        """(y [m], v [m/s], a [m/s^2], jerk [m/s^3]) at ``t`` [s]; the end values held at
+        rest outside ``[t[0], t[-1]]``."""
+        t = np.asarray(t, dtype=np.float64)
+        tc = np.clip(t, self.t0, self.t_end)
+        out = [np.asarray(d(tc), dtype=np.float64).reshape(t.shape) for d in self._d]
+        outside = (t < self.t0) | (t > self.t_end)
+        if np.any(outside):
+            out[0] = np.where(t < self.t0, self._ends[0],
+                              np.where(t > self.t_end, self._ends[1], out[0]))
+            for k in (1, 2, 3):
+                out[k] = np.where(outside, 0.0, out[k])
+        return _out(*out)

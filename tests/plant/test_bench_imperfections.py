@@ -29,7 +29,8 @@ def test_new_fields_appended_and_indexed():
     assert PARAM_NAMES[P.I_NULLB] == "null_bias"
     assert PARAM_NAMES[P.I_HYST] == "hysteresis"
     assert PARAM_NAMES[P.I_KC0] == "K_c0"
-    assert N_PARAMS == len(OLD_LAYOUT) + 3
+    assert PARAM_NAMES[P.I_AR] == "area_ratio"  # issue 19, appended after them
+    assert N_PARAMS == len(OLD_LAYOUT) + 4
     p = BenchParams.typical_bench()
     assert BenchParams.from_array(p.to_array()) == p
 

@@ -102,11 +102,22 @@ def _apply(cls_obj, table: dict, where: str):
 @click.option("--delay", is_flag=True, help="One-sample computation delay.")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
               help="Sensor-noise seed.")
+@click.option("--reference", "reference", type=click.Path(path_type=Path), default=None,
+              help="A recorded or planned reference instead of --trajectory: a CSV, TSV or "
+                   "Parquet file of time [s] and position [m] (e.g. from ehservo excite), "
+                   "made smooth by a quintic spline (ehservo.trajectories.Tabulated) and "
+                   "checked against the stroke and the valve capacity.")
+@click.option("--column", "ref_column", default="y", show_default=True,
+              help="Position column [m] of --reference.")
+@click.option("--time-column", "ref_time_column", default="t", show_default=True,
+              help="Time column [s] of --reference (evenly spaced).")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path),
               default=Path("results/run"), show_default=True,
               help="Output folder: metrics.json, timeseries.csv, run.png.")
-def run(trajectory, amplitude, frequency, distance, move_time, controller, differentiator,
-        lipschitz, duration, noise, params_path, delay, seed, out_dir):
+@click.pass_context
+def run(ctx, trajectory, amplitude, frequency, distance, move_time, controller, differentiator,
+        lipschitz, duration, noise, params_path, delay, seed, reference, ref_column,
+        ref_time_column, out_dir):
     """Simulate one closed-loop experiment and write its metrics, time series and figure.
 
     The three files are written to a temporary folder beside --out and moved into place
@@ -185,12 +196,33 @@ def run(trajectory, amplitude, frequency, distance, move_time, controller, diffe
     if frequency >= 0.5 / 1e-3:
         raise InputError(f"--frequency {frequency} Hz is not below the 500 Hz Nyquist "
                          "frequency of the 1 kHz loop")
-    if trajectory == "sine":
+    if reference is not None:
+        from ..trajectories import Tabulated
+
+        src = click.core.ParameterSource
+        for opt in ("trajectory", "amplitude", "frequency", "distance", "move_time"):
+            if ctx.get_parameter_source(opt) not in (src.DEFAULT, None):
+                raise InputError(f"--{opt.replace('_', '-')} does not apply with --reference "
+                                 "(the file is the reference)")
+        try:
+            traj = Tabulated.from_file(reference, ref_column, ref_time_column, params=plant)
+        except SignalFileError as exc:
+            raise InputError(f"--reference {exc}") from None
+        except ValueError as exc:
+            raise InputError(f"--reference {reference}: {exc}") from None
+        if duration is None and traj.t_end <= METRICS_FROM_S:
+            raise InputError(f"--reference {reference} ends at {traj.t_end:g} s, not after the "
+                             f"{METRICS_FROM_S:g} s start-up the metrics skip; give --duration")
+        trajectory = f"reference {reference.name}"
+    elif trajectory == "sine":
         traj = Sine(amplitude * 1e-3, frequency, phase=-math.pi / 2,
                     duration=duration or 10.0)
     else:
         traj = HoldMoveHold(distance * 1e-3, move_time, hold_before=1.0, hold_after=2.0)
     if duration is None and traj.t_end > MAX_DURATION_S:
+        if reference is not None:
+            raise InputError(f"--reference {reference} lasts {traj.t_end:g} s, longer than "
+                             f"the {MAX_DURATION_S:g} s this command simulates; give --duration")
         raise InputError(f"--move-time {move_time:g} s makes the run longer than the "
                          f"{MAX_DURATION_S:g} s this command simulates; give --duration")
     try:

@@ -282,6 +282,24 @@ class BenchParams:
         a2 = self.A2
         return self.V0 + self.S * y, (self.V_D + 0.5 * a2 * self.l) - a2 * y
 
+    def velocity_capacity(self):
+        """Steady piston speeds [m/s] at full opening, ``(v_extend, v_retract)`` (> 0 each).
+
+        The valve's no-load flow against the load of gravity only (friction neglected): at
+        ``u = +1``, ``A1 v = R_tot sqrt(pP - p1)``, ``A2 v = R_tot sqrt(p2 - pT)`` and
+        ``A1 p1 - A2 p2 = -M g_y`` give ``v^2 = R_tot^2 (A1 pP - A2 pT + M g_y) / (A1^3 +
+        A2^3)``; at ``u = -1``, ``v^2 = R_tot^2 (A2 pP - A1 pT - M g_y) / (A1^3 + A2^3)``
+        (eqs. (9)-(10) with the exact root; ``R_tot sqrt((pP - pT) / 2) / S`` for the double
+        rod without load). A reference faster than these cannot be followed at all; a
+        closed loop needs a margin below them. A direction the load stalls gives 0.
+        """
+        a1, a2 = self.A1, self.A2
+        den = a1 ** 3 + a2 ** 3
+        w = self.M * self.g_y
+        ext = max(a1 * self.pP - a2 * self.pT + w, 0.0) / den
+        ret = max(a2 * self.pP - a1 * self.pT - w, 0.0) / den
+        return self.R_total * math.sqrt(ext), self.R_total * math.sqrt(ret)
+
     def to_array(self):
         """Parameters as a float64 array of shape ``(N_PARAMS,)``, layout ``PARAM_NAMES``."""
         return np.array([float(getattr(self, n)) for n in PARAM_NAMES], dtype=np.float64)
