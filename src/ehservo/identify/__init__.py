@@ -1,0 +1,11 @@
+"""Identification of a bench from its logs (issue 19).
+
+- :func:`experiment`: a reference that makes the bench's parameters identifiable
+  (:class:`ExperimentPlan`, written by ``ehservo excite``).
+- :func:`fit`: the bench's parameters from a log of ``t, u, y, p1, p2``
+  (``ehservo identify``).
+"""
+
+from .experiment import ExperimentPlan, Segment, experiment
+
+__all__ = ["ExperimentPlan", "Segment", "experiment"]
