@@ -27,6 +27,7 @@ def main():
 from .diff import diff  # noqa: E402
 from .excite import excite  # noqa: E402
 from .export_c import export_c_command  # noqa: E402
+from .identify import identify  # noqa: E402
 from .paper import paper  # noqa: E402
 from .run import run  # noqa: E402
 from .sweep import sweep, tune  # noqa: E402
@@ -34,6 +35,7 @@ from .sweep import sweep, tune  # noqa: E402
 main.add_command(diff)
 main.add_command(excite)
 main.add_command(export_c_command)
+main.add_command(identify)
 main.add_command(paper)
 main.add_command(run)
 main.add_command(sweep)

@@ -7,5 +7,7 @@
 """
 
 from .experiment import ExperimentPlan, Segment, experiment
+from .fit import FITTABLE, LOG_COLUMNS, FitResult, fit
 
-__all__ = ["ExperimentPlan", "Segment", "experiment"]
+__all__ = ["FITTABLE", "LOG_COLUMNS", "ExperimentPlan", "FitResult", "Segment", "experiment",
+           "fit"]
