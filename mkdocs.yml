@@ -21,6 +21,7 @@ nav:
       - Closed loop: tutorials/closed-loop.md
       - Sweeps: tutorials/sweeps.md
       - Export to C: tutorials/export-c.md
+      - Bring your own bench: tutorials/bring-your-own-bench.md
   - The paper, corrected: paper-corrected.md
   - Single-rod cylinders: single-rod.md
   - API reference:

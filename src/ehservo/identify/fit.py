@@ -402,6 +402,18 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.1, burn_in=0.02, max_nfev=40,
     hi = np.array([0.25 / _SCALES[k] if k == "null_bias" else np.inf for k in hyd])
     lo[[i for i, k in enumerate(hyd) if k in ("R", "beta")]] = 1e-3
     z0 = np.clip(z0, lo + 1e-9, np.where(np.isfinite(hi), hi - 1e-9, np.inf))
+    if "beta" in hyd:  # the bulk modulus' cost has local minima (the hydraulic mode's
+        # phase): start it from the best of a scan over a factor of 2 either way
+        ib = hyd.index("beta")
+        scan = z0[ib] * np.geomspace(0.5, 2.0, 11)
+
+        def cost_beta(zb):
+            zz = z0.copy()
+            zz[ib] = zb
+            r_ = resid(zz)
+            return float(r_ @ r_)
+
+        z0[ib] = scan[int(np.argmin([cost_beta(zb) for zb in scan]))]
     res = least_squares(resid, z0, bounds=(lo, hi), method="trf", x_scale="jac",
                         max_nfev=max_nfev, diff_step=1e-3)
     z = res.x
