@@ -35,6 +35,7 @@ nav:
       - analysis: api/analysis.md
       - export: api/export.md
       - sweep: api/sweep.md
+      - identify: api/identify.md
 
 markdown_extensions:
   - admonition

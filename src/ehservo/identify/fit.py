@@ -26,10 +26,13 @@ cheap and the refinement honest):
    residuals being the measured position and pressures less the re-simulated ones, each
    over its noise level. Every fourth window is held out for validation.
 
-The 95 % intervals are ``1.96`` standard deviations of the linearised covariance
-``s^2 (J^T J)^-1`` at the optimum, inflated by the residuals' lag-1 autocorrelation rho as
-``(1 + rho) / (1 - rho)`` (the residuals of one window are correlated; without the
-inflation the intervals would be too narrow).
+The 95 % intervals are ``1.96`` standard deviations: for the output-error parameters the
+cluster-robust (sandwich) covariance ``(J^T J)^-1 (sum_w g_w g_w^T) (J^T J)^-1`` at the
+optimum, ``g_w = J_w^T r_w`` the gradient of window w's residuals (one window's residuals are
+correlated through its initial state); for the friction the least-squares covariance inflated
+by the residuals' lag-1 autocorrelation rho, ``(1 + rho) / (1 - rho)``. They describe the
+noise, not a bias of the model or of the estimated initial states: measured coverage in
+``benchmarks/identify_acceptance.py``.
 
 Only the log's five columns are read.
 """
@@ -302,7 +305,7 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.1, burn_in=0.02, max_nfev=40,
     log : mapping or object
         Columns ``t`` [s] (evenly spaced), ``u`` [fraction of rated input], ``y`` [m],
         ``p1``, ``p2`` [Pa, absolute], by key (dict, DataFrame, npz) or attribute.
-    known : BenchParams, dict or None
+    known : BenchParams | dict | None
         What is known of the bench (areas ``S`` and ``area_ratio``, stroke, mass, supply
         and tank pressures, dead volume, valves, spool data, ``hysteresis``...); fields not
         given take ``BenchParams()``'s values. The fitted fields' values here are ignored.
@@ -418,13 +421,14 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.1, burn_in=0.02, max_nfev=40,
                         max_nfev=max_nfev, diff_step=1e-3)
     z = res.x
     J, r = res.jac, res.fun
-    m, n = r.size, z.size
-    s2 = float(r @ r) / max(m - n, 1)
-    rr = r.reshape(3, -1, W - B)
-    rho = float(np.mean([np.sum(c[:, 1:] * c[:, :-1]) / max(np.sum(c * c), 1e-300)
-                         for c in rr]))
-    rho = min(max(rho, 0.0), 0.999)
-    cov = np.linalg.pinv(J.T @ J) * s2 * (1 + rho) / (1 - rho)
+    # cluster-robust (sandwich) covariance, one cluster per window: the residuals of a
+    # window are correlated (its initial state's error runs through all of them)
+    nw = int(train.sum())
+    Jc = J.reshape(3, nw, W - B, -1)
+    rc = r.reshape(3, nw, W - B)
+    g = np.einsum("cwkn,cwk->wn", Jc, rc)
+    bread = np.linalg.pinv(J.T @ J)
+    cov = bread @ (g.T @ g) @ bread * nw / max(nw - z.size, 1)
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
     est = {k: float(z[i] * _SCALES[k]) for i, k in enumerate(hyd)}
     iv = {k: (est[k] - 1.96 * sd[i] * _SCALES[k], est[k] + 1.96 * sd[i] * _SCALES[k])
