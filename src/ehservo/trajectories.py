@@ -316,8 +316,8 @@ class Tabulated(_Trajectory):
     >>> import numpy as np
     >>> t = np.linspace(0.0, 2.0, 2001)
     >>> ref = Tabulated(t, 0.02 * np.sin(np.pi * t))
-    >>> round(ref.evaluate(0.5)[1], 6)          # v = 0.02 pi cos(pi / 2)
-    0.0
+    >>> round(ref.evaluate(0.25)[1], 6)         # v = 0.02 pi cos(pi / 4)
+    0.044429
     """
 
     def __init__(self, t, y, *, smoothing=0.0, params=None, margin=0.005,

@@ -68,3 +68,5 @@ def test_fit_recovers_a_single_rod_bench():
     for k, (lo, hi) in res.intervals.items():
         assert lo <= e[k] <= hi
     assert res.params.area_ratio == 0.6 and res.params.S == known.S
+    # the valve is symmetric: the per-direction equation-error gains agree
+    assert res.directional["R_extend"] == pytest.approx(res.directional["R_retract"], rel=0.03)

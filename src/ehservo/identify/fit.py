@@ -161,8 +161,15 @@ def _equation_error(d, dt, kn, sig):
         nb = th[2] / th[1] if th[1] > 0 else 0.0
     inv_beta, rt, _, k = th
     n = kn.n_valves
+    # the valve gain per flow direction (opening > 0: chamber 1 fed, extending), a check of
+    # the symmetric valve the plant assumes
+    pos = np.concatenate([x - nb >= 0, x - nb >= 0])
+    Xd = np.column_stack([X[:, 0], X[:, 1] * pos, X[:, 1] * ~pos, X[:, 2] * pos,
+                          X[:, 2] * ~pos, X[:, 3]])
+    thd = np.linalg.lstsq(Xd[m], rhs[m], rcond=None)[0]
     return {"R": max(rt / n, 1e-12), "null_bias": float(np.clip(nb, -0.2, 0.2)),
-            "K_c0": max(k / n, 0.0), "beta": 1.0 / inv_beta if inv_beta > 0 else kn.beta}
+            "K_c0": max(k / n, 0.0), "beta": 1.0 / inv_beta if inv_beta > 0 else kn.beta,
+            "R_extend": thd[1] / n, "R_retract": thd[2] / n}
 
 
 def _friction(d, dt, kn, sig, names):
@@ -223,7 +230,16 @@ class FitResult:
     validation : dict
         Held-out windows: ``y_rms`` [m], ``p1_rms``, ``p2_rms`` [Pa], the noise levels
         ``y_noise_rms`` [m], ``p_noise_rms`` [Pa] estimated from the log, and
-        ``score = y_rms / y_noise_rms``.
+        ``score = y_rms / y_noise_rms``, and ``velocity_dither_rms`` [m/s] (the friction
+        fit's unseen velocity dither).
+    held_out : dict
+        ``t`` [s] and ``meas``, ``sim`` (``y``, ``p1``, ``p2``) of the held-out windows.
+    nfev : int
+        Model evaluations of the output-error stage.
+    directional : dict
+        Equation-error valve gain per flow direction, ``R_extend`` and ``R_retract``
+        [m^3 s^-1 Pa^-1/2] (opening > 0 and < 0): the plant has one R; a large difference
+        says the valve is not symmetric (the report prints both).
     """
 
     params: BenchParams
@@ -234,6 +250,7 @@ class FitResult:
     validation: dict
     held_out: dict
     nfev: int
+    directional: dict
     UNITS = _UNITS
 
     def bench_toml(self):
@@ -263,6 +280,11 @@ class FitResult:
             f"- pressure RMS errors {va['p1_rms'] / 1e5:.4g} bar, {va['p2_rms'] / 1e5:.4g} bar "
             f"(noise {va['p_noise_rms'] / 1e5:.3g} bar)",
             f"- {self.nfev} model evaluations", "",
+            "## Valve gain per flow direction (equation error)", "",
+            f"- extending (opening > 0): R = {self.directional['R_extend']:.6g}, retracting: "
+            f"R = {self.directional['R_retract']:.6g} m^3 s^-1 Pa^-1/2 (ratio "
+            f"{self.directional['R_extend'] / self.directional['R_retract']:.4g}); the "
+            "model has one R (a symmetric valve): a ratio far from 1 says it is not", "",
             "Figure: fit.png (measured against re-simulated position and pressures on "
             "held-out windows).", ""])
 
@@ -358,6 +380,7 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.1, burn_in=0.02, max_nfev=40,
         ref = getattr(kn, k)
         if ref > 0 and not (ref / 3 <= start[k] <= 3 * ref):
             start[k] = ref
+    directional = {k: float(start[k]) for k in ("R_extend", "R_retract")}
     start = {k: start[k] for k in hyd}
     if not hyd:
         raise ValueError("fit needs at least one of R, null_bias, K_c0, beta (the friction "
@@ -454,4 +477,5 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.1, burn_in=0.02, max_nfev=40,
     if not math.isfinite(validation["score"]):
         raise ValueError("the re-simulation of the fitted bench did not stay finite")
     validation["velocity_dither_rms"] = dither
-    return FitResult(pfit, est, iv, start, residuals, validation, held_out, int(res.nfev))
+    return FitResult(pfit, est, iv, start, residuals, validation, held_out, int(res.nfev),
+                     directional)
