@@ -22,8 +22,10 @@ nav:
       - Sweeps: tutorials/sweeps.md
       - Export to C: tutorials/export-c.md
       - Export an FMU: tutorials/export-fmu.md
+      - Bring your own bench: tutorials/bring-your-own-bench.md
   - On a microcontroller: microcontroller.md
   - The paper, corrected: paper-corrected.md
+  - Single-rod cylinders: single-rod.md
   - API reference:
       - differentiators: api/differentiators.md
       - plant: api/plant.md
@@ -35,6 +37,7 @@ nav:
       - analysis: api/analysis.md
       - export: api/export.md
       - sweep: api/sweep.md
+      - identify: api/identify.md
 
 markdown_extensions:
   - admonition
