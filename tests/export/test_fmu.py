@@ -156,11 +156,13 @@ def test_law_with_the_ard_inside_is_the_ard_then_the_law(fmus):
     assert np.array_equal(got[1:], python_u(Backstepping(), X)[:-1])
 
 
-def test_plant_fmu_is_the_plant(fmus, tmp_path):
+@pytest.mark.parametrize("area_ratio", [1.0, 0.6])
+def test_plant_fmu_is_the_plant(fmus, tmp_path, area_ratio):
     """Stepped by exactly dt (FmuSlave): integrate()'s states bit for bit, the typical bench
-    (centre leakage, play, null bias) included; through simulate_fmu, whose step sizes are
-    differences of communication points ((k+1) dt - k dt, a few ulps off dt), to rounding."""
-    plant = BenchParams.typical_bench()
+    (centre leakage, play, null bias) included, double and single rod; through simulate_fmu,
+    whose step sizes are differences of communication points ((k+1) dt - k dt, a few ulps off
+    dt), to rounding."""
+    plant = BenchParams.typical_bench(area_ratio=area_ratio)
     res = export_fmu(tmp_path, plant=plant, y0=0.01)
     n = 3000
     rng = np.random.default_rng(1)

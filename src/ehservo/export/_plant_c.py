@@ -34,6 +34,7 @@ PLANT_UNITS = {
     "c_stop": ("N s/m", "end-stop damping"), "null_bias": ("", "valve null bias"),
     "hysteresis": ("", "input play, full width"),
     "K_c0": ("m^3 s^-1 Pa^-1", "valve-centre leakage per land"),
+    "area_ratio": ("", "chamber-2 area over chamber-1 area (1: double rod)"),
 }
 
 _CODE = r"""
@@ -97,7 +98,9 @@ void ehservo_plant_rhs(const ehservo_plant_params *p, const double x[6], double 
     const double M = p->M;
     const double S = p->S;
     const double beta = p->beta;
-    double q1, q2, ql, v0, vmin, v1, v2, dp1, dp2, force, fc, stribeck, fric;
+    const double ar = p->area_ratio;   /* single rod: A2 = ar S (docs/single-rod.md) */
+    const double a2 = S * ar;
+    double q1, q2, ql, v0, v02, vmin, v1, v2, dp1, dp2, force, fc, stribeck, fric;
     {   /* valve_flows */
         const double xx = py_min(py_max(xs, -1.0), 1.0);
         const double rt = (double)p->n_valves * p->R;
@@ -117,11 +120,12 @@ void ehservo_plant_rhs(const ehservo_plant_params *p, const double x[6], double 
     }
     ql = p->C_leak * (p1 - p2);
     v0 = p->V_D + 0.5 * S * p->l;   /* chamber_volumes, eq. (15), floored at V_D / 10 */
+    v02 = p->V_D + 0.5 * a2 * p->l;
     vmin = 0.1 * p->V_D;
     v1 = py_max(v0 + S * y, vmin);
-    v2 = py_max(v0 - S * y, vmin);
+    v2 = py_max(v02 - a2 * y, vmin);
     dp1 = beta / v1 * (q1 - S * v - ql);
-    dp2 = beta / v2 * (-q2 + S * v + ql);
+    dp2 = beta / v2 * (-q2 + S * ar * v + ql);
     if ((p1 <= p->p_min && dp1 < 0.0) || (p1 >= p->pP && dp1 > 0.0)) {
         dp1 = 0.0;
     }
@@ -131,7 +135,7 @@ void ehservo_plant_rhs(const ehservo_plant_params *p, const double x[6], double 
     fc = p->F_C;   /* friction_total */
     stribeck = exp(-fabs(v) * (1.0 / p->v_s));
     fric = (fc + (p->F_S - fc) * stribeck) * tanh_exp(v * (1.0 / p->v_tanh)) + p->b * v;
-    force = S * (p1 - p2) - fric + M * p->g_y + stop_force(y, v, p);
+    force = S * (p1 - ar * p2) - fric + M * p->g_y + stop_force(y, v, p);
     dx[0] = v;
     dx[1] = force * (1.0 / M);
     dx[2] = dp1;
@@ -149,7 +153,9 @@ int ehservo_plant_stable_substeps(const ehservo_plant_params *p, double y, doubl
     const double yb = fabs(y) + fabs(v) * dt;
     const double v0 = p->V_D + S * half;
     const double vmin_floor = 0.1 * p->V_D;
-    const double v_small = py_max(v0 - S * yb, vmin_floor);
+    const double a2 = S * p->area_ratio;   /* single rod: chamber 2's area */
+    const double v_small = py_max(py_min(v0 - S * yb, p->V_D + a2 * half - a2 * yb),
+                                  vmin_floor);
     const double v_big = v0 + S * yb;
     const double nv = (double)p->n_valves;
     const double lam_p = beta / v_small * (nv * p->R / sqrt(p->p_reg) + p->C_leak
@@ -232,7 +238,7 @@ const char *ehservo_plant_check(const ehservo_plant_params *p)
     }
     EHS_POS(M) EHS_POS(S) EHS_POS(l) EHS_POS(beta) EHS_POS(V_D) EHS_POS(R) EHS_POS(pP)
     EHS_POS(pT) EHS_POS(p_min) EHS_POS(v_s) EHS_POS(v_tanh) EHS_POS(omega_v) EHS_POS(zeta_v)
-    EHS_POS(rate_v)
+    EHS_POS(rate_v) EHS_POS(area_ratio)
     EHS_FIN(p_reg) EHS_FIN(C_leak) EHS_FIN(F_C) EHS_FIN(F_S) EHS_FIN(b) EHS_FIN(g_y)
     EHS_FIN(k_stop) EHS_FIN(c_stop) EHS_FIN(null_bias) EHS_FIN(hysteresis) EHS_FIN(K_c0)
 #undef EHS_POS
@@ -255,12 +261,20 @@ void ehservo_plant_default_params(ehservo_plant_params *p)
 void ehservo_plant_rest(const ehservo_plant_params *p, double y, double x[6])
 {
     /* rest_state(): balanced pressures holding gravity, spool closed */
-    const double dp = -p->M * p->g_y / p->S;
-    const double pm = 0.5 * (p->pP + p->pT);
     x[0] = y;
     x[1] = 0.0;
-    x[2] = pm + 0.5 * dp;
-    x[3] = pm - 0.5 * dp;
+    if (p->area_ratio != 1.0) {   /* single rod: S (p1 - ar p2) = -M g_y, p1 + p2 = pP + pT */
+        const double ps = p->pP + p->pT;
+        const double p1 = (-p->M * p->g_y / p->S + p->area_ratio * ps)
+                          / (1.0 + p->area_ratio);
+        x[2] = p1;
+        x[3] = ps - p1;
+    } else {
+        const double dp = -p->M * p->g_y / p->S;
+        const double pm = 0.5 * (p->pP + p->pT);
+        x[2] = pm + 0.5 * dp;
+        x[3] = pm - 0.5 * dp;
+    }
     x[4] = 0.0;
     x[5] = 0.0;
 }
