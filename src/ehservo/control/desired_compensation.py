@@ -115,6 +115,7 @@ from ehservo.plant.hydraulics import chamber_volumes
 from ehservo.plant.params import I_BETA, I_M, I_NV, I_R, I_S
 
 from .backstepping import _check_positive, design_params
+from .integral import check_integral
 from .registry import register_controller
 
 __all__ = [
@@ -228,6 +229,11 @@ class DesiredCompensation:
     model : BenchParams or None
         The controller's design model; None gives :func:`ehservo.control.design_params`
         of the paper bench.
+    k_i : float
+        Integral gain at the valve input [1/(m s)], >= 0; 0 (default): no integral action
+        (:mod:`ehservo.control.integral`).
+    u_i_max : float
+        Clamp of the integral [fraction of rated input], in (0, 1].
     """
 
     c1: float = 50.0
@@ -236,6 +242,8 @@ class DesiredCompensation:
     gamma1: float | None = None
     eps_g: float = 0.05
     model: BenchParams | None = field(default=None, repr=False)
+    k_i: float = 0.0
+    u_i_max: float = 0.05
 
     def __post_init__(self):
         if self.gamma1 is None:
@@ -245,6 +253,7 @@ class DesiredCompensation:
             _check_positive("DesiredCompensation", name, getattr(self, name))
         if self.eps_g > 1.0:
             raise ValueError(f"DesiredCompensation.eps_g must be <= 1, got {self.eps_g!r}")
+        check_integral("DesiredCompensation", self.k_i, self.u_i_max)
         if self.model is None:
             object.__setattr__(self, "model", design_params())
         elif not isinstance(self.model, BenchParams):

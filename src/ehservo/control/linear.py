@@ -41,6 +41,7 @@ from numba import njit
 from ehservo.plant import BenchParams, linearize
 
 from .backstepping import design_params
+from .integral import check_integral
 from .registry import register_controller
 
 __all__ = [
@@ -141,6 +142,11 @@ class LinearStateFeedback:
         The model's Brunovsky coefficient of y' [1/s^2], used by the feedforward.
     b0 : float
         The model's input gain [m/s^3 per unit u], > 0, used by the feedforward.
+    k_i : float
+        Integral gain at the valve input [1/(m s)], >= 0; 0 (default): no integral action
+        (:mod:`ehservo.control.integral`).
+    u_i_max : float
+        Clamp of the integral [fraction of rated input], in (0, 1].
     """
 
     K_y: float
@@ -151,6 +157,8 @@ class LinearStateFeedback:
     a1: float = 0.0
     a2: float = 0.0
     b0: float = 1.0
+    k_i: float = 0.0
+    u_i_max: float = 0.05
 
     def __post_init__(self):
         for name in ("K_y", "K_v", "K_a", "u_e", "a1", "a2", "b0"):
@@ -164,10 +172,11 @@ class LinearStateFeedback:
         if self.mode not in _MODES:
             raise ValueError(
                 f"LinearStateFeedback.mode must be 'paper' or 'tracking', got {self.mode!r}")
+        check_integral("LinearStateFeedback", self.k_i, self.u_i_max)
 
     @classmethod
     def design(cls, model_params=None, y0=0.0, poles=None, char_poly=None, mode="paper",
-               u_e=None):
+               u_e=None, k_i=0.0, u_i_max=0.05):
         """Place the poles of the linearised model (states [y, v, a]) at ``y0`` [m].
 
         Parameters
@@ -186,6 +195,10 @@ class LinearStateFeedback:
             ``"paper"`` or ``"tracking"`` (see the module docstring).
         u_e : float or None
             Equilibrium input [-] (None: the model's ``u_op``, 0 without leakage).
+        k_i : float
+            Integral gain [1/(m s)], >= 0 (0: none; :mod:`ehservo.control.integral`).
+        u_i_max : float
+            Clamp of the integral [fraction of rated input], in (0, 1].
 
         Returns
         -------
@@ -217,11 +230,12 @@ class LinearStateFeedback:
         return cls(K_y=float(q0 / lm.b0), K_v=float((q1 - lm.a2) / lm.b0),
                    K_a=float((q2 - lm.a1) / lm.b0),
                    u_e=lm.u_op if u_e is None else float(u_e), mode=mode,
-                   a1=lm.a1, a2=lm.a2, b0=lm.b0)
+                   a1=lm.a1, a2=lm.a2, b0=lm.b0, k_i=k_i, u_i_max=u_i_max)
 
     def __repr__(self):
+        extra = f", k_i={self.k_i:.4g}, u_i_max={self.u_i_max:.4g}" if self.k_i else ""
         return (f"LinearStateFeedback(K_y={self.K_y:.4g}, K_v={self.K_v:.4g}, "
-                f"K_a={self.K_a:.4g}, u_e={self.u_e:.4g}, mode={self.mode!r})")
+                f"K_a={self.K_a:.4g}, u_e={self.u_e:.4g}, mode={self.mode!r}{extra})")
 
     @property
     def K(self):

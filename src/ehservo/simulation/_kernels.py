@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit
 
 from ..control import get_controller
+from ..control.integral import integral_u
 from ..differentiators import get_method
 from ..plant.hydraulics import spool_play
 from ..plant.integrate import advance_from
@@ -41,6 +42,8 @@ auto_step = get_method("auto").loop_kind
 backstepping_u = get_controller("backstepping").loop_kind
 linear_u = get_controller("linear").loop_kind
 desired_compensation_u = get_controller("desired_compensation").loop_kind
+servo_u = get_controller("servo").loop_kind
+adaptive_robust_u = get_controller("adaptive_robust").loop_kind
 
 __all__ = ["DIFF_EXACT", "LOOP_CTRL_KERNELS", "LOOP_DIFF_KERNELS", "REC_COLUMNS", "closed_loop",
            "control_u", "diff_step"]
@@ -58,7 +61,8 @@ LOOP_DIFF_KERNELS = (ard_step, levant_step, central_step, kalman_step, auto_step
 #: code of the "exact" oracle (the plant's true y, v, a; a study tool, not a registered method)
 DIFF_EXACT = -1
 #: the control-law kernels :func:`control_u` dispatches to (index = branch number)
-LOOP_CTRL_KERNELS = (backstepping_u, linear_u, desired_compensation_u)
+LOOP_CTRL_KERNELS = (backstepping_u, linear_u, desired_compensation_u, servo_u,
+                     adaptive_robust_u)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -101,7 +105,8 @@ def diff_step(kind, state, ym, params, z, y, v, a):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def control_u(kind, yd, vd, ad, jd, ym, v_hat, a_hat, p1m, p2m, pPm, pTm, gains, pm):
+def control_u(kind, yd, vd, ad, jd, ym, v_hat, a_hat, p1m, p2m, pPm, pTm, gains, pm, cstate,
+              dt):
     """The control law in the loop: branch ``kind`` of :data:`LOOP_CTRL_KERNELS`.
 
     Parameters
@@ -134,6 +139,10 @@ def control_u(kind, yd, vd, ad, jd, ym, v_hat, a_hat, p1m, p2m, pPm, pTm, gains,
         The law's gain array.
     pm : numpy.ndarray
         The design-model parameter array.
+    cstate : numpy.ndarray
+        The law's state (the adaptive law's estimates), updated in place.
+    dt : float
+        Control period [s].
 
     Returns
     -------
@@ -145,12 +154,17 @@ def control_u(kind, yd, vd, ad, jd, ym, v_hat, a_hat, p1m, p2m, pPm, pTm, gains,
     if kind == 2:
         return desired_compensation_u(yd, vd, ad, jd, ym, v_hat, a_hat, p1m, p2m, pPm, pTm,
                                       gains, pm)
+    if kind == 3:
+        return servo_u(yd, vd, ad, jd, ym, gains)
+    if kind == 4:
+        return adaptive_robust_u(yd, vd, ad, jd, ym, v_hat, a_hat, p1m, p2m, pPm, pTm, gains,
+                                 pm, cstate, dt)
     return linear_u(yd, vd, ad, jd, ym, v_hat, a_hat, gains)
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
 def closed_loop(ref, x0, p, n_sub, dt, pm, ctrl_kind, ctrl_gains, diff_kind, diff_params,
-                diff_state, noise, adc, adc_bits, delay, rec):
+                diff_state, noise, adc, adc_bits, delay, rec, ctrl_state, integ, est):
     """Run the closed loop over ``ref.shape[0]`` ticks.
 
     Parameters
@@ -190,6 +204,15 @@ def closed_loop(ref, x0, p, n_sub, dt, pm, ctrl_kind, ctrl_gains, diff_kind, dif
     rec : numpy.ndarray, shape (N, 12)
         Output, columns :data:`REC_COLUMNS` (true state at t_k, measurements, estimates, and
         the input u_k applied on [t_k, t_(k+1))).
+    ctrl_state : numpy.ndarray
+        The law's state (the adaptive law's estimates; the integral u_I in ``[0]`` for a law
+        with integral action), updated in place.
+    integ : numpy.ndarray, shape (2,)
+        Integral action ``[k_i, u_i_max]`` (:mod:`ehservo.control.integral`); ``k_i = 0``:
+        none (the law's output is used unchanged).
+    est : numpy.ndarray, shape (N, n_est)
+        Output: ``ctrl_state[:n_est]`` at each tick, before the tick's update (n_est = 0 for
+        a law that adapts nothing).
 
     Returns
     -------
@@ -204,6 +227,7 @@ def closed_loop(ref, x0, p, n_sub, dt, pm, ctrl_kind, ctrl_gains, diff_kind, dif
     pP_true = p[I_PP]
     pT_true = p[I_PT]
     levels = 2.0**adc_bits  # ADC codes (once, not per reading)
+    n_est = est.shape[1]
     for k in range(n):
         y, v, p1, p2 = x[X.y], x[X.v], x[X.p1], x[X.p2]
         # the true acceleration a = dv/dt (rhs_scalar returns dx/dt in STATE_NAMES order);
@@ -219,8 +243,12 @@ def closed_loop(ref, x0, p, n_sub, dt, pm, ctrl_kind, ctrl_gains, diff_kind, dif
         # 2. differentiator on the measured position
         diff_step(diff_kind, diff_state, ym, diff_params, z, y, v, a)
         # 3. controller: measured position and pressures, estimated v and a only
+        for j in range(n_est):
+            est[k, j] = ctrl_state[j]
         uk = control_u(ctrl_kind, ref[k, 0], ref[k, 1], ref[k, 2], ref[k, 3], ym, z[1], z[2],
-                       p1m, p2m, pPm, pTm, ctrl_gains, pm)
+                       p1m, p2m, pPm, pTm, ctrl_gains, pm, ctrl_state, dt)
+        if integ[0] != 0.0:
+            uk = integral_u(uk, ym - ref[k, 0], ctrl_state, integ, dt)
         u_apply = u_prev if delay else uk
         rec[k, R.y] = y
         rec[k, R.v] = v

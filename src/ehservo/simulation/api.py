@@ -177,10 +177,12 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     sensors = Sensors(plant, seed, sensor_params or SensorParams())
     noise = np.ascontiguousarray(sensors.noise_block(n))
     rec = np.full((n, len(REC_COLUMNS)), np.nan)
+    est = np.full((n, len(ctrl.estimate_names())), np.nan)
     completed = closed_loop(ref, x_init, plant.to_array(), n_sub, dt, ctrl.model_array(),
                             ctrl.code, ctrl.gains_array(), dkind, diff.kernel_params(),
                             np.asarray(diff.initial_state()), noise, sensors.adc_array(),
-                            float(sensors.sp.adc_bits), bool(delay), rec)
+                            float(sensors.sp.adc_bits), bool(delay), rec,
+                            ctrl.initial_state(), ctrl.integral_array(), est)
     cols = {name: rec[:, i] for i, name in enumerate(REC_COLUMNS)}
     hold = trajectory.hold_mask(t, settle=static_settle) if hasattr(trajectory,
                                                                    "hold_mask") else None
@@ -194,4 +196,6 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
         "metrics_from_s": metrics_from, "trajectory": repr(trajectory),
     }
     return SimulationResult(t=t, y_ref=ref[:, 0], v_ref=ref[:, 1], a_ref=ref[:, 2],
-                            jerk_ref=ref[:, 3], metrics=metrics, config=config, **cols)
+                            jerk_ref=ref[:, 3], metrics=metrics, config=config,
+                            estimates=ctrl.estimates(est),
+                            estimate_units=dict(ctrl.estimate_names()), **cols)

@@ -51,6 +51,28 @@ class LoopController:
         """The design model's parameter array, float64, C-contiguous."""
         return np.ascontiguousarray(self.model.to_array(), dtype=np.float64)
 
+    def initial_state(self) -> np.ndarray:
+        """The law's state at the start (its ``initial_state()``; else ``[0.0]``, the
+        integral u_I), float64."""
+        f = getattr(self.law, "initial_state", None)
+        st = np.zeros(1) if f is None else np.asarray(f(), dtype=np.float64)
+        return np.ascontiguousarray(st if st.size else np.zeros(1), dtype=np.float64)
+
+    def integral_array(self) -> np.ndarray:
+        """``[k_i, u_i_max]`` of the law's integral action (``[0, 0]`` without one)."""
+        k_i = float(getattr(self.law, "k_i", 0.0))
+        return np.array([k_i, float(getattr(self.law, "u_i_max", 0.0)) if k_i else 0.0])
+
+    def estimate_names(self) -> tuple:
+        """(name, unit) of the estimates the law records (empty if it adapts nothing)."""
+        return tuple(getattr(self.law, "ESTIMATES", ()))
+
+    def estimates(self, states: np.ndarray) -> dict:
+        """The named estimates from the recorded states, shape (N, n_est)."""
+        if not self.estimate_names():
+            return {}
+        return self.law.estimates_from_state(states)
+
     def describe(self) -> dict:
         """The law's name and its scalar settings (for the run's configuration)."""
         d = {"law": self.kind}

@@ -53,6 +53,13 @@ class SimulationResult:
         Metrics of the run (see :func:`ehservo.simulation.compute_metrics`).
     config : dict
         The run's settings.
+    estimates : dict
+        The law's on-line estimates at each tick (the values it used on that tick), name ->
+        array of shape (N,): for ``adaptive_robust`` ``"R_scale"`` (bench valve gain over the
+        model's, -) and ``"u_offset"`` (valve-input offset, fraction of rated input); empty
+        for a law that adapts nothing.
+    estimate_units : dict
+        name -> unit of each entry of ``estimates``.
     """
 
     t: np.ndarray
@@ -74,6 +81,8 @@ class SimulationResult:
     jerk_ref: np.ndarray
     metrics: dict = field(default_factory=dict)
     config: dict = field(default_factory=dict)
+    estimates: dict = field(default_factory=dict)
+    estimate_units: dict = field(default_factory=dict)
 
     _SERIES = ("t", "y_ref", "y", "y_meas", "y_hat", "v_ref", "v", "v_hat", "a_ref", "a",
                "a_hat", "jerk_ref", "p1", "p2", "p1_meas", "p2_meas", "u")
@@ -113,9 +122,13 @@ class SimulationResult:
         except ImportError as exc:  # pragma: no cover - depends on the environment
             raise ImportError("to_pandas() needs pandas: pip install pandas") from exc
         d = self.to_dict()
-        name = (lambda k: f"{k} [{self.UNITS[k]}]") if units_in_names else (lambda k: k)
+        units = dict(self.UNITS)
+        for k, v in self.estimates.items():  # the law's estimates, after the series
+            d[k] = v
+            units[k] = self.estimate_units.get(k, "-")
+        name = (lambda k: f"{k} [{units[k]}]") if units_in_names else (lambda k: k)
         df = pd.DataFrame({name(k): v for k, v in d.items()}).set_index(name("t"))
-        df.attrs["units"] = {name(k): self.UNITS[k] for k in d}
+        df.attrs["units"] = {name(k): units[k] for k in d}
         df.attrs["metrics"] = dict(self.metrics)
         df.attrs["config"] = dict(self.config)
         return df
