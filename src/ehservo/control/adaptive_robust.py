@@ -60,9 +60,11 @@ __all__ = ["ARC_ESTIMATES", "ARC_GAINS_LAYOUT", "AdaptiveRobust", "adaptive_robu
 
 #: Layout of the ``gains`` array: c1, c2, c3 [1/s], gamma1 [1/s^2], eps_g [-],
 #: gamma_R, gamma_d [adaptation rates, see AdaptiveRobust], R_min, R_max [-],
-#: d_min, d_max [-] (bounds of theta_1 and theta_2), k_r [s^2/m] (robust gain).
+#: d_min, d_max [-] (bounds of theta_1 and theta_2), k_r [s^2/m] (robust gain),
+#: lp [-] (smoothing factor of the tuning error, 1 - exp(-2 pi f_tau dt); 1: none),
+#: tune (0: position part of e3, 1: e3).
 ARC_GAINS_LAYOUT = ("c1", "c2", "c3", "gamma1", "eps_g", "gamma_R", "gamma_d", "R_min",
-                    "R_max", "d_min", "d_max", "k_r")
+                    "R_max", "d_min", "d_max", "k_r", "lp", "tune")
 G = IntEnum("G", ARC_GAINS_LAYOUT, start=0)
 #: the recorded estimates, in the order of SimulationResult.estimates, with their units
 ARC_ESTIMATES = (("R_scale", "-"), ("u_offset", "-"))
@@ -108,10 +110,11 @@ def adaptive_robust_u(yd, vd, ad, jd, y, v, a, p1, p2, pP, pT, gains, pm, state,
         :data:`ARC_GAINS_LAYOUT`.
     pm : numpy.ndarray
         The design-model parameter array.
-    state : numpy.ndarray, shape (2,)
-        ``[theta_1^, theta_2^]`` [-], updated in place (the estimates for the next tick).
+    state : numpy.ndarray, shape (3,)
+        ``[theta_1^, theta_2^, e3_f]`` [-, -, m/s^2], updated in place (the estimates for the
+        next tick and the smoothed e3 of the adaptation).
     dt : float
-        Control period [s].
+        Control period [s] (the adaptation's Euler step).
 
     Returns
     -------
@@ -152,7 +155,13 @@ def adaptive_robust_u(yd, vd, ad, jd, y, v, a, p1, p2, pP, pT, gains, pm, state,
     u = min(max(u, -1.0), 1.0)
     # adaptation with the regressor at the desired trajectory, then the projection
     u_d = (ff / g - th2) / th1
-    s = g * e3 / (gamma1 * gamma2) * dt
+    # the tuning error: e3 itself, or its position part c1 (c1 + c2) e1 (e3 at equilibrium,
+    # no estimate in it)
+    e_t = e3 if gains[G.tune] > 0.5 else c1 * (c1 + c2) * e1
+    e3f = state[2] + gains[G.lp] * (e_t - state[2])
+    if math.isfinite(e3f):
+        state[2] = e3f
+    s = g * state[2] / (gamma1 * gamma2) * dt
     n1 = th1 + gains[G.gamma_R] * u_d * s
     n2 = th2 + gains[G.gamma_d] * s
     if math.isfinite(n1) and math.isfinite(n2):
@@ -231,7 +240,23 @@ class AdaptiveRobust:
     R_scale0 : float
         Initial R_scale estimate [-], inside R_bounds.
     u_offset0 : float
-        Initial theta_2 [-], inside d_bounds.
+        Initial valve-input offset estimate [fraction of rated input], inside d_bounds.
+    f_tau : float or None
+        Corner frequency [Hz] of the first-order smoothing of e3 in the adaptation (not in the
+        feedback), > 0; None: none (the Lyapunov identity of the module docstring is exact
+        only then). The acceleration estimate's noise in e3 (2.9 m/s^2 RMS with the ARD) makes
+        theta_1^ wander at a useful adaptation rate; smoothing it at 20 Hz, 40 times the
+        sine's frequency, keeps the band where the estimates move.
+    tuning : {"e1", "e3"}
+        The error the adaptation integrates: ``"e3"``, the Lyapunov design's (the identity of
+        the module docstring, exact with ``f_tau=None``), or ``"e1"`` (default), its position
+        part ``c1 (c1 + c2) e1``, the value e3 takes once e1 is steady. e3 carries the
+        differentiator's lag (a_hat - a is in phase with the jerk on the sine, so with the
+        regressor's stiffness term), which biases R_scale (1.006 on the ideal bench) and
+        doubles the ideal bench's sine error with the ARD (9.7 um against 4.6 um with exact
+        states); the position part has no estimate in it (docs/adaptive-robust.md).
+    dt : float
+        Control period [s], > 0 (the smoothing factor; ``simulate`` gives its own dt).
     model : BenchParams or None
         The design model; None gives :func:`ehservo.control.design_params`.
     """
@@ -241,13 +266,16 @@ class AdaptiveRobust:
     c3: float = 100.0
     gamma1: float | None = None
     eps_g: float = 0.05
-    gamma_R: float = 2000.0
+    gamma_R: float = 5000.0
     gamma_d: float = 300.0
     R_bounds: tuple = (0.7, 1.3)
     d_bounds: tuple = (-0.03, 0.03)
     eps_r: float = 1.0e10
     R_scale0: float = 1.0
     u_offset0: float = 0.0
+    f_tau: float | None = 20.0
+    tuning: str = "e1"
+    dt: float = 1e-3
     model: BenchParams | None = field(default=None, repr=False)
 
     #: the recorded estimates (name, unit), in SimulationResult.estimates
@@ -286,6 +314,11 @@ class AdaptiveRobust:
         if not self.d_bounds[0] <= self.u_offset0 <= self.d_bounds[1]:
             raise ValueError(f"AdaptiveRobust.u_offset0 = {self.u_offset0!r} is outside "
                              f"d_bounds {self.d_bounds}")
+        if self.f_tau is not None:
+            _check_positive("AdaptiveRobust", "f_tau", self.f_tau)
+        _check_positive("AdaptiveRobust", "dt", self.dt)
+        if self.tuning not in ("e1", "e3"):
+            raise ValueError(f"AdaptiveRobust.tuning must be 'e1' or 'e3', got {self.tuning!r}")
         if self.model is None:
             object.__setattr__(self, "model", design_params())
         elif not isinstance(self.model, BenchParams):
@@ -307,16 +340,27 @@ class AdaptiveRobust:
     def gains_array(self):
         """float64 array of :data:`ARC_GAINS_LAYOUT`."""
         return np.array([self.c1, self.c2, self.c3, self.gamma1, self.eps_g, self.gamma_R,
-                         self.gamma_d, *self.R_bounds, *self.d_bounds, self.k_r],
+                         self.gamma_d, *self.R_bounds, *self.d_bounds, self.k_r, self.lp,
+                         float(self.tuning == "e3")],
                         dtype=np.float64)
+
+    @property
+    def lp(self):
+        """Smoothing factor of e3 in the adaptation, ``1 - exp(-2 pi f_tau dt)`` [-] (1: no
+        smoothing)."""
+        if self.f_tau is None:
+            return 1.0
+        return -math.expm1(-2.0 * math.pi * self.f_tau * self.dt)
 
     def model_array(self):
         """The design-model parameter array (``self.model.to_array()``)."""
         return self.model.to_array()
 
     def initial_state(self):
-        """``[theta_1^, theta_2^]`` at the start [-] (R_scale0, u_offset0 * R_scale0)."""
-        return np.array([self.R_scale0, self.u_offset0 * self.R_scale0], dtype=np.float64)
+        """``[theta_1^, theta_2^, e3_f]`` at the start [-, -, m/s^2] (R_scale0,
+        u_offset0 * R_scale0, 0)."""
+        return np.array([self.R_scale0, self.u_offset0 * self.R_scale0, 0.0],
+                        dtype=np.float64)
 
     @staticmethod
     def estimates_from_state(states):
@@ -325,14 +369,15 @@ class AdaptiveRobust:
         s = np.asarray(states, dtype=float)
         return {"R_scale": s[:, 0].copy(), "u_offset": s[:, 1] / s[:, 0]}
 
-    def __call__(self, ref4, y, p1, p2, pP, pT, v_hat, a_hat, state=None, dt=1e-3):
+    def __call__(self, ref4, y, p1, p2, pP, pT, v_hat, a_hat, state=None):
         """u in [-1, 1] for one tick; ``state`` (from :meth:`initial_state`) is advanced in
         place (a fresh one is used if None)."""
         yd, vd, ad, jd = (float(r) for r in ref4)
         st = self.initial_state() if state is None else state
         return float(adaptive_robust_u(yd, vd, ad, jd, float(y), float(v_hat), float(a_hat),
                                        float(p1), float(p2), float(pP), float(pT),
-                                       self.gains_array(), self.model_array(), st, float(dt)))
+                                       self.gains_array(), self.model_array(), st,
+                                       float(self.dt)))
 
 
 register_controller("adaptive_robust", AdaptiveRobust, loop_kind=adaptive_robust_u,

@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from ..checks import check_dt, check_finite, check_integer, check_state_vector
+from ..control import get_controller
 from ..differentiators import Differentiator, get_method, method_names
 from ..differentiators.registry import methods
 from ..plant import N_STATES, BenchParams, SensorParams, Sensors, rest_state
@@ -73,6 +74,14 @@ def _make_differentiator(spec, dt, options):
     if d.order != 2:
         raise ValueError(f"{d!r}: the differentiator in the loop must have order 2")
     return d, _loop_code(info)
+
+
+def _with_dt(controller, options, dt):
+    """The controller options with the loop's ``dt`` for a law that takes one."""
+    opts = dict(options or {})
+    if isinstance(controller, str) and "dt" in get_controller(controller).options:
+        opts.setdefault("dt", dt)
+    return opts
 
 
 def simulate(trajectory, controller="backstepping", differentiator="ard", *, duration=None,
@@ -157,7 +166,10 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
         raise TypeError("plant_params must be a BenchParams")
     if sensor_params is not None and not isinstance(sensor_params, SensorParams):
         raise TypeError("sensor_params must be a SensorParams")
-    ctrl = _ctrl.make(controller, plant, model_params, controller_options)
+    ctrl = _ctrl.make(controller, plant, model_params, _with_dt(controller, controller_options,
+                                                                dt))
+    if getattr(ctrl.law, "dt", dt) != dt:
+        raise ValueError(f"controller dt = {ctrl.law.dt} s differs from the loop's dt = {dt} s")
     diff, dkind = _make_differentiator(differentiator, dt, differentiator_options)
     if duration is None:
         duration = float(trajectory.t_end)
