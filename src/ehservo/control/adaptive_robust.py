@@ -56,7 +56,7 @@ from .backstepping import _check_positive, design_params
 from .desired_compensation import desired_compensation_gains, hydraulic_stiffness_nb
 from .registry import register_controller
 
-__all__ = ["ARC_ESTIMATES", "ARC_GAINS_LAYOUT", "AdaptiveRobust", "adaptive_robust_u"]
+__all__ = ["ARC_ESTIMATES", "ARC_GAINS_LAYOUT", "AdaptiveRobust"]
 
 #: Layout of the ``gains`` array: c1, c2, c3 [1/s], gamma1 [1/s^2], eps_g [-],
 #: gamma_R, gamma_d [adaptation rates, see AdaptiveRobust], R_min, R_max [-],

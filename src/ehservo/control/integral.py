@@ -24,7 +24,7 @@ from numba import njit
 
 from ..checks import check_finite
 
-__all__ = ["INTEGRAL_LAYOUT", "check_integral", "integral_u"]
+__all__ = ["INTEGRAL_LAYOUT", "check_integral"]
 
 #: layout of the loop's integral array: k_i [1/(m s)], u_i_max [-]
 INTEGRAL_LAYOUT = ("k_i", "u_i_max")

@@ -40,7 +40,7 @@ from ehservo.plant import BenchParams, linearize
 from .backstepping import design_params
 from .registry import register_controller
 
-__all__ = ["SERVO_GAINS_LAYOUT", "Servo", "servo_u"]
+__all__ = ["SERVO_GAINS_LAYOUT", "Servo"]
 
 #: Layout of the servo ``gains`` array: K [1/s], K_vu [m/s], T_ff [s], u_e [-].
 SERVO_GAINS_LAYOUT = ("K", "K_vu", "T_ff", "u_e")
