@@ -270,7 +270,7 @@ class AdaptiveRobust:
     gamma_d: float = 300.0
     R_bounds: tuple = (0.7, 1.3)
     d_bounds: tuple = (-0.03, 0.03)
-    eps_r: float = 1.0e10
+    eps_r: float = 5.0e9
     R_scale0: float = 1.0
     u_offset0: float = 0.0
     f_tau: float | None = 20.0
