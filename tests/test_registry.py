@@ -61,8 +61,8 @@ def test_builtin_entries():
     assert get_method("levant").needs_L and not get_method("ard").needs_L
     assert get_method("ard").max_order == 2 and get_method("levant").max_order is None
     assert "adaptation" in get_method("ard").options
-    assert controller_names() == ["backstepping", "desired_compensation", "linear", "servo",
-                                  "adaptive_robust"]
+    assert controller_names() == ["backstepping", "desired_compensation", "adaptive_robust",
+                                  "linear", "servo"]
     assert get_controller("linear").cls is LinearStateFeedback
     assert get_controller("desired-compensation").options == ("c1", "c2", "c3", "gamma1",
                                                              "eps_g", "k_i", "u_i_max")

@@ -2,14 +2,21 @@
 its desired-compensation variant (no positive feedback of the velocity estimate), and
 linear state feedback (eq. (22)), plus two laws beyond the paper: a textbook servo
 (proportional loop with feedforward, position sensor only) and adaptive robust control on
-desired compensation (on-line valve-gain scale and input offset). Each law has an ``@njit`` scalar kernel for the 1 kHz
-closed loop and a frozen-dataclass wrapper; see the module docstrings for the gains layouts.
+desired compensation (on-line valve-gain scale and input offset). Each law has an ``@njit``
+scalar kernel for the 1 kHz closed loop and a frozen-dataclass wrapper; see the module
+docstrings for the gains layouts.
 The controllers are registered in :mod:`ehservo.control.registry` (:func:`controller_names`,
 :func:`get_controller`, :func:`register_controller`); their law kernels
 (``backstepping_u``, ``desired_compensation_u``, ``linear_u``) are reached through
 ``get_controller(name).loop_kind`` and are not part of ``__all__``.
 """
 
+from .adaptive_robust import (
+    ARC_ESTIMATES,
+    ARC_GAINS_LAYOUT,
+    AdaptiveRobust,
+    adaptive_robust_u,  # noqa: F401 (law kernel, not in __all__)
+)
 from .backstepping import (
     BS_GAINS_LAYOUT,
     DESIGN_V_TANH,
@@ -33,13 +40,6 @@ from .linear import (
     default_poles,
     linear_u,  # noqa: F401 (law kernel, not in __all__)
 )
-from .servo import SERVO_GAINS_LAYOUT, Servo, servo_u  # noqa: F401 (servo_u: kernel)
-from .adaptive_robust import (  # noqa: I001 (registration order: after the three paper laws)
-    ARC_ESTIMATES,
-    ARC_GAINS_LAYOUT,
-    AdaptiveRobust,
-    adaptive_robust_u,  # noqa: F401 (law kernel, not in __all__)
-)
 from .registry import (
     ControllerInfo,
     controller_names,
@@ -47,6 +47,7 @@ from .registry import (
     register_controller,
     unregister_controller,
 )
+from .servo import SERVO_GAINS_LAYOUT, Servo, servo_u  # noqa: F401 (servo_u: kernel)
 
 __all__ = [
     "ARC_ESTIMATES",

@@ -14,7 +14,7 @@ Law (the desired-compensation error variables e1, e2, e3 and its ``W = comp + a_
 k2 e2 - k3 e3``, :mod:`ehservo.control.desired_compensation`)::
 
     u = (W / g - theta_2^ + u_s) / theta_1^,     u_s = -k_r e3,   k_r = g_nom h^2 / (4 eps_r)
-    h = (theta_1,max - theta_1,min) + (theta_2,max - theta_2,min)   (|phi^T theta~| <= g h, |u| <= 1)
+    h = (theta_1,max - theta_1,min) + (theta_2,max - theta_2,min)  (|phi^T theta~| <= h, |u| <= 1)
 
 and the adaptation (discontinuous projection: the estimate is held at a bound it reaches
 while the update points outwards; per sample this is a clip into the bounds)::

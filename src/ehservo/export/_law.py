@@ -15,7 +15,13 @@ from __future__ import annotations
 
 from dataclasses import fields
 
-from ..control import Backstepping, DesiredCompensation, LinearStateFeedback
+from ..control import (
+    AdaptiveRobust,
+    Backstepping,
+    DesiredCompensation,
+    LinearStateFeedback,
+    Servo,
+)
 from ..plant import BenchParams
 from ._common import (
     CField,
@@ -442,14 +448,60 @@ def _desired_compensation(law: DesiredCompensation, precision, meta):
                      precision, meta, _unused_note(law.model))
 
 
+def _servo(law: Servo, precision, meta):
+    params = [CField("K", law.K, "position-loop gain [1/s], > 0"),
+              CField("K_vu", law.K_vu, "valve velocity gain [m/s per unit u], > 0"),
+              CField("T_ff", law.T_ff, "acceleration-feedforward time [s], >= 0"),
+              CField("u_e", law.u_e, "input at rest [-], |u_e| <= 1")]
+    checks = """    if (!(isfinite(p->K) && p->K > RL(0.0))) {
+        return "K must be finite and > 0";
+    }
+    if (!(isfinite(p->K_vu) && p->K_vu > RL(0.0))) {
+        return "K_vu must be finite and > 0";
+    }
+    if (!(isfinite(p->T_ff) && p->T_ff >= RL(0.0))) {
+        return "T_ff must be finite and >= 0";
+    }
+    if (!(FABS(p->u_e) <= RL(1.0))) {
+        return "u_e must be in [-1, 1]";
+    }"""
+    T = "ehservo_servo_real"
+    body = f"""    {T} u;
+    (void)j_d;
+    (void)v_hat;
+    (void)a_hat;
+    (void)p1;
+    (void)p2;
+    (void)pP;
+    (void)pT;
+    u = p->u_e + (p->K * (y_d - y) + v_d + p->T_ff * a_d) / p->K_vu;"""
+    doc = ("Servo position controller: proportional position loop plus velocity and\n"
+           "acceleration feedforward from the reference, position sensor only.\n"
+           "Mirrors ehservo.control.servo.servo_u operation by operation; the estimates and\n"
+           "pressures are accepted for a common signature and not used.")
+    return _assemble("servo", doc, params, checks, "", body, precision, meta)
+
+
 def law_module(law, precision: str, meta: dict) -> CModule:
-    """The C module of a control-law object (Backstepping, LinearStateFeedback).
+    """The C module of a control-law object (Backstepping, LinearStateFeedback,
+    DesiredCompensation, Servo, AdaptiveRobust).
 
     Raises
     ------
     NotImplementedError
-        for a law without a C template.
+        for a law without a C template, or a law with integral action (k_i > 0: the
+        exported laws are pure functions; integral action has no C template yet).
     """
+    if getattr(law, "k_i", 0.0):
+        raise NotImplementedError(
+            f"no C template for {type(law).__name__} with integral action (k_i = {law.k_i}); "
+            "export it with k_i = 0")
+    if isinstance(law, Servo):
+        return _servo(law, precision, meta)
+    if isinstance(law, AdaptiveRobust):
+        from ._law_arc import adaptive_robust_module
+
+        return adaptive_robust_module(law, precision, meta)
     if isinstance(law, Backstepping):
         return _backstepping(law, precision, meta)
     if isinstance(law, LinearStateFeedback):

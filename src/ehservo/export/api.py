@@ -14,7 +14,14 @@ from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
 from ..checks import check_dt
-from ..control import Backstepping, DesiredCompensation, LinearStateFeedback, design_params
+from ..control import (
+    AdaptiveRobust,
+    Backstepping,
+    DesiredCompensation,
+    LinearStateFeedback,
+    Servo,
+    design_params,
+)
 from ..control.registry import controllers, get_controller
 from ..differentiators import ARD, CentralDifference, Differentiator, Levant, SuperTwisting
 from ..differentiators.auto import AutoKalman
@@ -30,7 +37,7 @@ __all__ = ["EXPORT_METHODS", "EXPORT_CONTROLLERS", "ExportResult", "exportable_m
 
 #: classes with a C template (ehservo.export._diff / _law)
 _DIFF_CLASSES = (ARD, Levant, SuperTwisting, CentralDifference, Kalman, AutoKalman)
-_LAW_CLASSES = (Backstepping, LinearStateFeedback, DesiredCompensation)
+_LAW_CLASSES = (Backstepping, LinearStateFeedback, DesiredCompensation, Servo, AdaptiveRobust)
 
 
 def exportable_methods() -> list[str]:
