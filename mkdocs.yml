@@ -22,6 +22,7 @@ nav:
       - Sweeps: tutorials/sweeps.md
       - Export to C: tutorials/export-c.md
   - The paper, corrected: paper-corrected.md
+  - Adaptive robust control: adaptive-robust.md
   - API reference:
       - differentiators: api/differentiators.md
       - plant: api/plant.md

@@ -68,7 +68,8 @@ def test_every_page_is_in_the_nav():
                 assert f"::: ehservo.{pkg}.{name}.{name}" in page, (pkg, name)
 
 
-@pytest.mark.parametrize("page", [DOCS / "getting-started.md", *TUTORIALS], ids=lambda p: p.stem)
+@pytest.mark.parametrize("page", [DOCS / "getting-started.md", DOCS / "adaptive-robust.md",
+                                  *TUTORIALS], ids=lambda p: p.stem)
 def test_python_blocks_run(page, in_tmp):
     namespace = {}  # the blocks of a page run in order, as one session
     for code in _blocks(page, "python"):

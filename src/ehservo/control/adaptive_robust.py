@@ -33,7 +33,11 @@ theta~^T Gamma^-1 theta~ / 2`` (theta~ = theta^ - theta):
            + theta~^T (Gamma^-1 theta^' - tau)
 
 the last term is <= 0 by the projection, and the robust term bounds the middle one
-(:func:`arc_vdot_terms`, tested in tests/control/test_adaptive_robust.py).
+(:func:`arc_vdot_terms`, tested in tests/control/test_adaptive_robust.py). That is the law
+with ``tuning="e3", f_tau=None``. By default (``tuning="e1"``) the adaptation integrates the
+position part of e3, ``c1 (c1 + c2) e1`` (e3 once e1 is steady), smoothed at ``f_tau``: e3
+carries the differentiator's lag, in phase with the regressor on a sine, which biases the
+valve-gain estimate (docs/adaptive-robust.md gives the numbers).
 
 Gains: the desired-compensation defaults (c1 = 50, c2 = c3 = 100, gamma1 = c1^2); the
 bounds and rates are options of :class:`AdaptiveRobust`.
