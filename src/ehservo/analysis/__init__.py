@@ -1,4 +1,7 @@
-"""Linear analysis of the closed loop: how estimation errors become position error."""
+"""Linear analysis of the closed loop: how estimation errors become position error, and the
+sampled loop's stability margins."""
+
+from .margins import margins, margins_table
 
 from .sensitivity import (
     SENSITIVITY_INPUTS,
@@ -8,5 +11,5 @@ from .sensitivity import (
     predict_error,
 )
 
-__all__ = ["SENSITIVITY_INPUTS", "error_sensitivity", "estimate_errors", "law_gains",
-           "predict_error"]
+__all__ = ["SENSITIVITY_INPUTS", "error_sensitivity", "estimate_errors", "law_gains", "margins",
+           "margins_table", "predict_error"]
