@@ -2,7 +2,6 @@
 sampled loop's stability margins."""
 
 from .margins import margins, margins_table
-
 from .sensitivity import (
     SENSITIVITY_INPUTS,
     error_sensitivity,
