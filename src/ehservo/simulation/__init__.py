@@ -2,7 +2,9 @@
 differentiator) -> valve input -> plant -> sensors, sampled at 1 kHz."""
 
 from .api import simulate
+from .health import HEALTH_METRIC_NAMES, HealthWarning
 from .metrics import METRIC_NAMES, compute_metrics
 from .result import SimulationResult
 
-__all__ = ["METRIC_NAMES", "SimulationResult", "compute_metrics", "simulate"]
+__all__ = ["HEALTH_METRIC_NAMES", "METRIC_NAMES", "HealthWarning", "SimulationResult",
+           "compute_metrics", "simulate"]

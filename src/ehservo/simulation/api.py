@@ -14,6 +14,7 @@ from ..plant import N_STATES, BenchParams, SensorParams, Sensors, rest_state
 from ..plant.integrate import DEFAULT_SUBSTEPS
 from . import controllers as _ctrl
 from ._kernels import DIFF_EXACT, LOOP_DIFF_KERNELS, REC_COLUMNS, closed_loop
+from .health import health_metrics
 from .metrics import compute_metrics
 from .result import SimulationResult
 
@@ -201,6 +202,7 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     metrics = compute_metrics(t, cols["y"], ref[:, 0], cols["u"], cols["v"], cols["a"],
                               cols["v_hat"], cols["a_hat"], stroke=plant.l, t_from=metrics_from,
                               hold_mask=hold, completed=completed)
+    metrics.update(health_metrics(t, ref, cols, noise, sensors.adc_array(), plant, completed))
     config = {
         "controller": ctrl.describe(), "controller_repr": repr(ctrl.law),
         "differentiator": "exact (oracle)" if dkind == DIFF_EXACT else repr(diff), "dt_s": dt,

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .health import HEALTH_METRIC_NAMES
+
 __all__ = ["METRIC_NAMES", "compute_metrics"]
 
 METRIC_NAMES = (
@@ -18,6 +20,7 @@ METRIC_NAMES = (
     "diverged",  # any non-finite value, |y - y_d| beyond the stroke, or an end stop hit (bool)
     "diverged_at_s",  # time of the first diverged tick [s], None if the run did not diverge
 )
+METRIC_NAMES += HEALTH_METRIC_NAMES  # feasibility and sensor-health counts (health.py)
 
 
 def _rms(x):
@@ -67,7 +70,8 @@ def compute_metrics(t, y, y_ref, u, v, a, v_hat, a_hat, *, stroke, t_from=0.0,
     Returns
     -------
     dict
-        The keys ``METRIC_NAMES``. A run diverges at the first tick with a non-finite
+        The keys of ``METRIC_NAMES`` but the health counts (which ``simulate`` adds,
+        :mod:`ehservo.simulation.health`). A run diverges at the first tick with a non-finite
         value (y, u, v_hat, a_hat), an error beyond the stroke or an end-stop contact
         (``diverged_at_s`` is its time). Every measure is computed only over the ticks of the
         window *before* that tick, so no error metric ever includes a non-finite or
