@@ -49,6 +49,8 @@ def test_paper_quick_writes_everything(tmp_path):
     assert "Sine(amplitude=0.05" in report and "DesiredCompensation(c1=50.0" in report
     # the imperfections are modelled now: the report says so instead of listing them as left out
     assert "null offset" not in report and "BenchParams.ideal()" in report
+    assert "## Every law, every estimate" in report and "## Fit one, predict two" in report
+    assert "sine-adaptive-robust-ard" in doc["studies"]["laws"]["typical"]
     imp = doc["studies"]["imperfections"]
     assert "typical_predicted_desired_compensation_m" in imp
     assert "desired compensation" in imp["text"] and imp["text"] in report

@@ -14,6 +14,7 @@ from .band import band_lines, run_bands, write_bands_json
 from .discussion import discussion, linear_sine_error_prediction
 from .figures import write_figures
 from .imperfections import study as imperfection_study
+from .laws import law_study, law_study_lines
 from .paper import (
     EXPERIMENTS,
     SINE_AMPLITUDE,
@@ -74,6 +75,7 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
         metrics[exp.id] = r.metrics
     studies = run_studies(plant, seed=seed, quick=quick)
     studies["imperfections"] = imperfection_study(plant, seed=seed, quick=quick)  # issue 10.3
+    studies["laws"] = law_study(seed=seed, quick=quick)  # issue 18: every law, every estimate
     bands = run_bands(quick=quick, seed=seed) if band else None
     seconds = time.perf_counter() - t0
     if progress:
@@ -113,7 +115,8 @@ def _write_outputs(out: Path, results, metrics, studies, plant, seed, quick, com
                  discussion(metrics, quick, pred, studies, w_c=w_c, zeta_h=zeta_h,
                             sens=studies["sensitivity"])
                  + "\n\n" + studies["imperfections"]["text"], figures,
-                 studies, extra_sections=band_lines(bands) if bands else None, bands=bands)
+                 studies, extra_sections=law_study_lines(studies["laws"])
+                 + (band_lines(bands) if bands else []), bands=bands)
     out_paths = {"figures": figures, "metrics": out / "metrics.json", "report": out / "report.md"}
     if bands:
         write_bands_json(out / "bands.json", bands)
