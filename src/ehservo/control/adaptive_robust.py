@@ -40,7 +40,12 @@ carries the differentiator's lag, in phase with the regressor on a sine, which b
 valve-gain estimate (docs/adaptive-robust.md gives the numbers).
 
 Gains: the desired-compensation defaults (c1 = 50, c2 = c3 = 100, gamma1 = c1^2); the
-bounds and rates are options of :class:`AdaptiveRobust`.
+bounds and rates are options of :class:`AdaptiveRobust`. gamma_R = 5000 brings R_scale within
+1 % of a 20 % model error by t = 5 s on the paper's sine; gamma_d = 300 removes the typical
+bench's 0.72 % null bias within the quintic's 1 s hold; eps_r = 5e9 adds about 54 1/s to
+c3 with the default bounds. These defaults do NOT keep a modulus margin of 0.5 with a
+one-sample delay (desired compensation does not either); ``c2 = c3 = 10, eps_r = 1e11``
+does, at the price of more hunting at hold (docs/adaptive-robust.md, "Margins").
 """
 
 from __future__ import annotations

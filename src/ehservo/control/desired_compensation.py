@@ -260,6 +260,11 @@ class DesiredCompensation:
             raise ValueError(
                 f"DesiredCompensation.model must be a BenchParams or None, got {self.model!r}")
 
+    def __repr__(self):
+        extra = f", k_i={self.k_i!r}, u_i_max={self.u_i_max!r}" if self.k_i else ""
+        return (f"DesiredCompensation(c1={self.c1!r}, c2={self.c2!r}, c3={self.c3!r}, "
+                f"gamma1={self.gamma1!r}, eps_g={self.eps_g!r}{extra})")
+
     @property
     def k(self):
         """(k1, k2, k3) [1/s^3, 1/s^2, 1/s] of the law (k2 without gamma2)."""

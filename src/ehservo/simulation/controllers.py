@@ -81,6 +81,9 @@ class LoopController:
                       and not isinstance(v, BenchParams)})
         except TypeError:  # pragma: no cover - not a dataclass
             d["repr"] = repr(self.law)
+        if not d.get("k_i", 1.0):  # integral action off: not part of the description
+            d.pop("k_i", None)
+            d.pop("u_i_max", None)
         return d
 
 
