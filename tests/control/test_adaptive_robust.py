@@ -228,3 +228,13 @@ def test_one_hour_hold_typical_bench():
     s, k = int(np.searchsorted(r.t, 2.2)), 60_000
     minutes = [np.ptp(e[s + j * k: s + (j + 1) * k]) for j in range(10)]
     assert np.ptp(e[-k:]) <= max(minutes)
+
+
+def test_run_command_writes_the_estimates(tmp_path):
+    from ehservo.cli import main
+
+    out = tmp_path / "run"
+    main(["run", "--controller", "adaptive_robust", "--trajectory", "quintic", "--out",
+          str(out)], prog_name="ehservo", standalone_mode=False)
+    header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
+    assert header[-2:] == ["R_scale [-]", "u_offset [-]"]

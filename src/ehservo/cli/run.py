@@ -237,6 +237,10 @@ def _write_csv(path: Path, res) -> None:
     import numpy as np
 
     d = res.to_dict()
-    header = ",".join(f"{k} [{res.UNITS[k]}]" for k in d)
+    units = dict(res.UNITS)
+    for k, v in res.estimates.items():  # the law's on-line estimates (adaptive_robust)
+        d[k] = v
+        units[k] = res.estimate_units.get(k, "-")
+    header = ",".join(f"{k} [{units[k]}]" for k in d)
     np.savetxt(path, np.column_stack(list(d.values())), delimiter=",", header=header,
                comments="", fmt="%.9g")
