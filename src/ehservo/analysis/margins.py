@@ -87,17 +87,16 @@ def _freq(Ao, Bo, Co, w):
     return x @ Co
 
 
-def _refine(f, a, b, iters=60):
-    """Root of the real function f on [a, b] (sign change) by bisection."""
-    fa = f(a)
-    for _ in range(iters):
-        mid = 0.5 * (a + b)
-        fm = f(mid)
-        if (fm < 0) == (fa < 0):
-            a, fa = mid, fm
-        else:
-            b = mid
-    return 0.5 * (a + b)
+def _refine(f, a, b):
+    """Root of the real function f on [a, b] (sign change), Brent's method."""
+    from scipy.optimize import brentq
+
+    fa, fb = f(a), f(b)
+    if fa == 0.0:
+        return a
+    if fb == 0.0 or (fa < 0) == (fb < 0):
+        return b
+    return brentq(f, a, b, xtol=1e-15, rtol=4 * np.finfo(float).eps)
 
 
 def margins(controller, y0, *, plant_params=None, model_params=None, delay=0, dt=1e-3,

@@ -49,7 +49,7 @@ def _grid(bench, seed, quick, auto):
     return out
 
 
-def _bisect(f, lo, hi, target, n=12, log=False):
+def _bisect(f, lo, hi, target, n=9, log=False):
     """x in [lo, hi] with f(x) = target for f monotonic on it (bisection, n steps)."""
     flo = f(lo) - target
     for _ in range(n):
