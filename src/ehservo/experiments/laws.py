@@ -49,7 +49,7 @@ def _grid(bench, seed, quick, auto):
     return out
 
 
-def _bisect(f, lo, hi, target, n=9, log=False):
+def _bisect(f, lo, hi, target, n=12, log=False):
     """x in [lo, hi] with f(x) = target for f monotonic on it (bisection, n steps)."""
     flo = f(lo) - target
     for _ in range(n):
@@ -93,7 +93,7 @@ def _fits(seed, quick, n_seeds=3):
                         model_params=model(ratio)).metrics["mean_abs_error_m"]
 
     target = PAPER_RESULTS["sine-backstepping-ard"]["mean_abs_error_m"]
-    ratio = _bisect(sine_bs, 1.0, 3.0, target)
+    ratio = _bisect(sine_bs, 1.0, 1.5, target)
     q = [simulate(tr["quintic"], "backstepping", "ard", seed=s,
                   model_params=model(ratio)).metrics for s in range(seed, seed + n_seeds)]
     out["backstepping"] = {"unknown": "model valve gain R_m / R [-]", "fitted": ratio,
