@@ -26,6 +26,7 @@ nav:
   - On a microcontroller: microcontroller.md
   - The paper, corrected: paper-corrected.md
   - Single-rod cylinders: single-rod.md
+  - Adaptive robust control: adaptive-robust.md
   - API reference:
       - differentiators: api/differentiators.md
       - plant: api/plant.md

@@ -102,7 +102,8 @@ def _run(args, cwd, what):
                               f"{r.stderr[-3000:]}"
 
 
-@pytest.mark.parametrize("page", [DOCS / "getting-started.md", *TUTORIALS], ids=lambda p: p.stem)
+@pytest.mark.parametrize("page", [DOCS / "getting-started.md", DOCS / "adaptive-robust.md",
+                                  *TUTORIALS], ids=lambda p: p.stem)
 def test_page_runs_as_written(page, in_tmp):
     """The page's shell blocks run with bash in a temporary folder (which sees the
     repository's examples/), then its python blocks run as one script file there, with

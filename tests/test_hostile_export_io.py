@@ -387,14 +387,17 @@ def test_long_valid_number_cells_read_alike_on_both_paths(tmp_path):
     assert time.perf_counter() - t0 < 10
 
 
-def test_simulate_refuses_what_run_refuses():
+def test_simulate_refuses_or_reports_what_run_refuses():
+    """A sine at or above Nyquist is refused; a reference beyond the stroke is a study the
+    library runs, but never silently: a HealthWarning and a count in the metrics."""
     from ehservo.simulation import simulate
+    from ehservo.simulation.health import HealthWarning
     from ehservo.trajectories import HoldMoveHold, Sine
 
-    with pytest.raises(ValueError, match="stroke"):
-        simulate(Sine(0.2, 1.0, duration=2.0))  # the stroke is +-0.165 m
-    with pytest.raises(ValueError, match="stroke"):
-        simulate(HoldMoveHold(0.2, 0.5))
+    for tr in (Sine(0.2, 1.0, duration=2.0), HoldMoveHold(0.2, 0.5)):  # stroke +-0.165 m
+        with pytest.warns(HealthWarning, match="stroke"):
+            r = simulate(tr)
+        assert r.metrics["ref_outside_stroke_ticks"] > 0
     with pytest.raises(ValueError, match="Nyquist"):
         simulate(Sine(0.01, 600.0, duration=2.0))
 

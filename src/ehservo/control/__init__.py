@@ -1,13 +1,22 @@
 """Position controllers of the actuator (paper section 4): backstepping (eqs. (16)-(21)),
 its desired-compensation variant (no positive feedback of the velocity estimate), and
-linear state feedback (eq. (22)). Each law has an ``@njit`` scalar kernel for the 1 kHz
-closed loop and a frozen-dataclass wrapper; see the module docstrings for the gains layouts.
+linear state feedback (eq. (22)), plus two laws beyond the paper: a textbook servo
+(proportional loop with feedforward, position sensor only) and adaptive robust control on
+desired compensation (on-line valve-gain scale and input offset). Each law has an ``@njit``
+scalar kernel for the 1 kHz closed loop and a frozen-dataclass wrapper; see the module
+docstrings for the gains layouts.
 The controllers are registered in :mod:`ehservo.control.registry` (:func:`controller_names`,
 :func:`get_controller`, :func:`register_controller`); their law kernels
 (``backstepping_u``, ``desired_compensation_u``, ``linear_u``) are reached through
 ``get_controller(name).loop_kind`` and are not part of ``__all__``.
 """
 
+from .adaptive_robust import (
+    ARC_ESTIMATES,
+    ARC_GAINS_LAYOUT,
+    AdaptiveRobust,
+    adaptive_robust_u,  # noqa: F401 (law kernel, not in __all__)
+)
 from .backstepping import (
     BS_GAINS_LAYOUT,
     DESIGN_V_TANH,
@@ -38,8 +47,14 @@ from .registry import (
     register_controller,
     unregister_controller,
 )
+from .servo import SERVO_GAINS_LAYOUT, Servo, servo_u  # noqa: F401 (servo_u: kernel)
 
 __all__ = [
+    "ARC_ESTIMATES",
+    "ARC_GAINS_LAYOUT",
+    "AdaptiveRobust",
+    "SERVO_GAINS_LAYOUT",
+    "Servo",
     "BS_GAINS_LAYOUT",
     "DC_GAINS_LAYOUT",
     "DESIGN_V_TANH",

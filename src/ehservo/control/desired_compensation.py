@@ -115,6 +115,7 @@ from ehservo.plant.hydraulics import chamber_volumes
 from ehservo.plant.params import I_AR, I_BETA, I_M, I_NV, I_R, I_S
 
 from .backstepping import _check_positive, design_params
+from .integral import check_integral
 from .registry import register_controller
 
 __all__ = [
@@ -232,6 +233,11 @@ class DesiredCompensation:
     model : BenchParams or None
         The controller's design model; None gives :func:`ehservo.control.design_params`
         of the paper bench.
+    k_i : float
+        Integral gain at the valve input [1/(m s)], >= 0; 0 (default): no integral action
+        (:mod:`ehservo.control.integral`).
+    u_i_max : float
+        Clamp of the integral [fraction of rated input], in (0, 1].
     """
 
     c1: float = 50.0
@@ -240,6 +246,8 @@ class DesiredCompensation:
     gamma1: float | None = None
     eps_g: float = 0.05
     model: BenchParams | None = field(default=None, repr=False)
+    k_i: float = 0.0
+    u_i_max: float = 0.05
 
     def __post_init__(self):
         if self.gamma1 is None:
@@ -249,11 +257,17 @@ class DesiredCompensation:
             _check_positive("DesiredCompensation", name, getattr(self, name))
         if self.eps_g > 1.0:
             raise ValueError(f"DesiredCompensation.eps_g must be <= 1, got {self.eps_g!r}")
+        check_integral("DesiredCompensation", self.k_i, self.u_i_max)
         if self.model is None:
             object.__setattr__(self, "model", design_params())
         elif not isinstance(self.model, BenchParams):
             raise ValueError(
                 f"DesiredCompensation.model must be a BenchParams or None, got {self.model!r}")
+
+    def __repr__(self):
+        extra = f", k_i={self.k_i!r}, u_i_max={self.u_i_max!r}" if self.k_i else ""
+        return (f"DesiredCompensation(c1={self.c1!r}, c2={self.c2!r}, c3={self.c3!r}, "
+                f"gamma1={self.gamma1!r}, eps_g={self.eps_g!r}{extra})")
 
     @property
     def k(self):

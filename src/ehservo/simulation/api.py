@@ -16,6 +16,7 @@ from ..checks import (
     check_integer,
     check_state_vector,
 )
+from ..control import get_controller
 from ..differentiators import Differentiator, get_method, method_names
 from ..differentiators.registry import methods
 from ..plant import N_STATES, BenchParams, SensorParams, Sensors, rest_state
@@ -23,6 +24,7 @@ from ..plant.integrate import DEFAULT_SUBSTEPS
 from . import controllers as _ctrl
 from ._kernels import DIFF_EXACT, LOOP_DIFF_KERNELS, REC_COLUMNS
 from ._kernels import closed_loop as _closed_loop_kernel
+from .health import health_metrics
 from .metrics import compute_metrics
 from .result import SimulationResult
 
@@ -119,18 +121,22 @@ def closed_loop(*args):
 
 
 def _check_reference(trajectory, ref, plant, dt):
-    """Refuse a reference the loop cannot follow, as ``ehservo run`` does: one that leaves
-    the stroke (the end stops at +-l/2 from mid-stroke) or a sine at or above the Nyquist
-    frequency of the loop (0.5 / dt)."""
-    half = 0.5 * plant.l
-    peak = float(np.max(np.abs(ref[:, 0])))
-    if peak >= half:
-        raise ValueError(f"trajectory leaves the stroke: |y_d| reaches {peak:.4g} m, the end "
-                         f"stops are at +-{half:.4g} m (plant_params.l / 2) from mid-stroke")
+    """Refuse a sine the sampled loop cannot represent, at or above the Nyquist frequency of
+    the loop (0.5 / dt). A reference that leaves the stroke or outruns the valve is a study
+    the library allows: it is reported by a :class:`~ehservo.simulation.health.HealthWarning`
+    and counted in the metrics (``ehservo run`` refuses it)."""
     freq = getattr(trajectory, "frequency", None)
     if isinstance(freq, int | float) and freq >= 0.5 / dt:
         raise ValueError(f"trajectory frequency {freq:g} Hz is not below the Nyquist frequency "
                          f"{0.5 / dt:g} Hz of the loop (dt = {dt:g} s)")
+
+
+def _with_dt(controller, options, dt):
+    """The controller options with the loop's ``dt`` for a law that takes one."""
+    opts = dict(options or {})
+    if isinstance(controller, str) and "dt" in get_controller(controller).options:
+        opts.setdefault("dt", dt)
+    return opts
 
 
 def simulate(trajectory, controller="backstepping", differentiator="ard", *, duration=None,
@@ -223,7 +229,10 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
         raise TypeError("plant_params must be a BenchParams")
     if sensor_params is not None and not isinstance(sensor_params, SensorParams):
         raise TypeError("sensor_params must be a SensorParams")
-    ctrl = _ctrl.make(controller, plant, model_params, controller_options)
+    ctrl = _ctrl.make(controller, plant, model_params, _with_dt(controller, controller_options,
+                                                                dt))
+    if getattr(ctrl.law, "dt", dt) != dt:
+        raise ValueError(f"controller dt = {ctrl.law.dt} s differs from the loop's dt = {dt} s")
     diff, dkind = _make_differentiator(differentiator, dt, differentiator_options)
     if duration is None:
         if not hasattr(trajectory, "t_end"):
@@ -254,16 +263,19 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     sensors = Sensors(plant, seed, sensor_params or SensorParams())
     noise = np.ascontiguousarray(sensors.noise_block(n))
     rec = np.full((n, len(REC_COLUMNS)), np.nan)
+    est = np.full((n, len(ctrl.estimate_names())), np.nan)
     completed = closed_loop(ref, x_init, plant.to_array(), n_sub, dt, ctrl.model_array(),
                             ctrl.code, ctrl.gains_array(), dkind, diff.kernel_params(),
                             np.asarray(diff.initial_state()), noise, sensors.adc_array(),
-                            float(sensors.sp.adc_bits), bool(delay), rec)
+                            float(sensors.sp.adc_bits), bool(delay), rec,
+                            ctrl.initial_state(), ctrl.integral_array(), est)
     cols = {name: rec[:, i] for i, name in enumerate(REC_COLUMNS)}
     hold = trajectory.hold_mask(t, settle=static_settle) if hasattr(trajectory,
                                                                    "hold_mask") else None
     metrics = compute_metrics(t, cols["y"], ref[:, 0], cols["u"], cols["v"], cols["a"],
                               cols["v_hat"], cols["a_hat"], stroke=plant.l, t_from=metrics_from,
                               hold_mask=hold, completed=completed)
+    metrics.update(health_metrics(t, ref, cols, noise, sensors.adc_array(), plant, completed))
     config = {
         "controller": ctrl.describe(), "controller_repr": repr(ctrl.law),
         "differentiator": "exact (oracle)" if dkind == DIFF_EXACT else repr(diff), "dt_s": dt,
@@ -271,4 +283,6 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
         "metrics_from_s": metrics_from, "trajectory": repr(trajectory),
     }
     return SimulationResult(t=t, y_ref=ref[:, 0], v_ref=ref[:, 1], a_ref=ref[:, 2],
-                            jerk_ref=ref[:, 3], metrics=metrics, config=config, **cols)
+                            jerk_ref=ref[:, 3], metrics=metrics, config=config,
+                            estimates=ctrl.estimates(est),
+                            estimate_units=dict(ctrl.estimate_names()), **cols)
