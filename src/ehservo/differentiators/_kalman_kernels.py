@@ -244,11 +244,11 @@ def auto_run(x, state, params, out):
             if z <= guard2:
                 RUN[i] = 0.0
             elif guarding and RUN[i] < guard_run:
-                # outlier: prediction only, clipped score; after guard_run rejections the
-                # filter takes every sample until its innovation is back below the threshold
+                # outlier: prediction only (the score still sees the innovation); after
+                # guard_run rejections the filter takes every sample until its innovation is
+                # back below the threshold
                 RUN[i] += 1.0
                 e = 0.0
-                z = guard2
             X4[0, i] = p0 + g0 * e
             X4[1, i] = p1 + g1 * e
             X4[2, i] = p2 + g2 * e
@@ -276,7 +276,6 @@ def auto_run(x, state, params, out):
             elif guarding and RUN[j] < guard_run:
                 RUN[j] += 1.0
                 e = 0.0
-                z = guard2
             X5[0, i] = p0 + g0 * e
             X5[1, i] = p1 + g1 * e
             X5[2, i] = p2 + g2 * e
@@ -291,7 +290,7 @@ def auto_run(x, state, params, out):
         # re-initialisation: a filter whose score trails the best by more than ``gap`` takes
         # the best filter's state (its score set ``gap_to`` below the best), so a slow filter
         # does not spend seconds converging from a poor start or after a motion it lagged
-        if gap > 0.0 and guarding:
+        if gap > 0.0 and guarding and RUN[b] == 0.0:
             lim = LL[b] - gap
             for i in range(m):
                 if LL[i] < lim:

@@ -65,6 +65,7 @@ compensation it equals it (4.5 um).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass
 
@@ -150,17 +151,18 @@ class AutoKalmanParams:
             raise ValueError(f"guard_run must be an integer >= 0, got {self.guard_run!r}")
 
 
-def _bank(n, dt, p):
-    """Steady gains (SI, shape (n, M)) and innovation ratios s (M,) of one order's filters."""
+def _bank(n, dt, bandwidth_min, bandwidth_max, per_decade):
+    """Steady gains (SI, shape (n, M)), innovation ratios s (M,) and rho (M,) of one order's
+    filters."""
     # a filter faster than a tenth of the sampling rate is only a noise amplifier
-    f_hi = min(p.bandwidth_max, 0.1 / dt)
-    if f_hi <= p.bandwidth_min:
-        raise ValueError(f"bandwidth_min ({p.bandwidth_min:g} Hz) must be below "
+    f_hi = min(bandwidth_max, 0.1 / dt)
+    if f_hi <= bandwidth_min:
+        raise ValueError(f"bandwidth_min ({bandwidth_min:g} Hz) must be below "
                          f"min(bandwidth_max, 0.1 / dt) = {f_hi:g} Hz at dt = {dt:g} s")
-    lo = 2 * n * math.log10(2 * math.pi * dt * p.bandwidth_min)
+    lo = 2 * n * math.log10(2 * math.pi * dt * bandwidth_min)
     hi = 2 * n * math.log10(2 * math.pi * dt * f_hi)
-    m = max(1, int(math.floor((hi - lo) * p.per_decade + 1e-9)) + 1)
-    rhos = 10.0 ** np.linspace(lo, lo + (m - 1) / p.per_decade, m)
+    m = max(1, int(math.floor((hi - lo) * per_decade + 1e-9)) + 1)
+    rhos = 10.0 ** np.linspace(lo, lo + (m - 1) / per_decade, m)
     K = np.empty((n, m))
     s = np.empty(m)
     to_si = dt ** -np.arange(n, dtype=float)
@@ -168,6 +170,52 @@ def _bank(n, dt, p):
         k, s[i] = steady_state(n, rho)
         K[:, i] = k * to_si
     return K, s, rhos
+
+
+@functools.cache
+def _least_squares_gains(n):
+    """Growing-memory least-squares gains (q = 0, diffuse prior) of order n, per-sample
+    coordinates, shape (_MAX_START, n); read-only (shared)."""
+    g = diffuse_gains(n, 0.0, np.zeros(n), max_rows=_MAX_START)
+    g.flags.writeable = False
+    return g
+
+
+@dataclass(frozen=True)
+class _Tables:
+    """The data-independent part of the bank for one (dt, bank options): built once."""
+
+    m4: int
+    m5: int
+    nt: int
+    rhos4: np.ndarray
+    rhos5: np.ndarray
+    body: np.ndarray      # params after the head: K4, K5, s, log s, sw, T4, T5 (read-only)
+
+
+@functools.lru_cache(maxsize=64)
+def _tables(dt, bandwidth_min, bandwidth_max, per_decade, orders):
+    """Gains, innovation ratios and start-up tables of the bank at period dt [s] (cached:
+    the steady gains cost one Riccati solve per filter, 45 by default)."""
+    banks = {n: _bank(n, dt, bandwidth_min, bandwidth_max, per_decade) if n in orders else
+             (np.empty((n, 0)), np.empty(0), np.empty(0)) for n in (4, 5)}
+    (K4, s4, r4), (K5, s5, r5) = banks[4], banks[5]
+    s_all = np.concatenate([s4, s5])
+    # start-up: the growing-memory least-squares gains (q = 0, diffuse prior) of each
+    # order until they fall below the filter's steady gain
+    ls = {n: _least_squares_gains(n) * dt ** -np.arange(n, dtype=float) for n in (4, 5)}
+    sw = []
+    for n, K in ((4, K4), (5, K5)):
+        for i in range(K.shape[1]):
+            below = np.nonzero(ls[n][:, 0] <= K[0, i])[0]
+            sw.append(float(below[0]) if below.size else float(_MAX_START))
+    sw = np.array(sw)
+    nt = int(sw.max()) + 1 if sw.size else 1
+    body = np.concatenate([K4.ravel(), K5.ravel(), s_all, np.log(s_all), sw,
+                           ls[4][:nt].ravel(), ls[5][:nt].ravel()])
+    for a in (r4, r5, body):
+        a.flags.writeable = False
+    return _Tables(K4.shape[1], K5.shape[1], nt, r4, r5, body)
 
 
 @register_method("auto", max_order=2, loop_kind=auto_step, options=tuple(
@@ -202,36 +250,23 @@ class AutoKalman(Differentiator):
         dt_ = float(dt) if isinstance(dt, int | float) else dt
         from ._base import check_dt
         dt_ = check_dt(dt_)
-        banks = {n: _bank(n, dt_, base) if n in base.orders else
-                 (np.empty((n, 0)), np.empty(0), np.empty(0)) for n in (4, 5)}
-        (K4, s4, r4), (K5, s5, r5) = banks[4], banks[5]
-        self.rhos = {4: r4, 5: r5}
-        self.m4, self.m5 = K4.shape[1], K5.shape[1]
-        m = self.m4 + self.m5
-        self._state_size = S_HEAD + 4 * self.m4 + 5 * self.m5 + 2 * m
-        s_all = np.concatenate([s4, s5])
         for name, tau in (("tau_ll", base.tau_ll), ("tau_r", base.tau_r)):
             if tau <= dt_:
                 raise ValueError(f"{name} ({tau:g} s) must exceed dt = {dt_:g} s")
-        # start-up: the growing-memory least-squares gains (q = 0, diffuse prior) of each
-        # order until they fall below the filter's steady gain
-        ls = {n: diffuse_gains(n, 0.0, np.zeros(n), max_rows=_MAX_START)
-              * dt_ ** -np.arange(n, dtype=float) for n in (4, 5)}
-        sw = []
-        for n, K in ((4, K4), (5, K5)):
-            for i in range(K.shape[1]):
-                below = np.nonzero(ls[n][:, 0] <= K[0, i])[0]
-                sw.append(float(below[0]) if below.size else float(_MAX_START))
-        sw = np.array(sw)
-        nt = int(sw.max()) + 1 if sw.size else 1
+        tables = _tables(dt_, base.bandwidth_min, base.bandwidth_max, base.per_decade,
+                         tuple(base.orders))
+        self.rhos = {4: tables.rhos4, 5: tables.rhos5}
+        self.m4, self.m5 = tables.m4, tables.m5
+        m = self.m4 + self.m5
+        self._state_size = S_HEAD + 4 * self.m4 + 5 * self.m5 + 2 * m
         head = np.zeros(P_HEAD)
         head[:] = [self.m4, self.m5, dt_, math.exp(-dt_ / base.tau_ll),
                    1.0 - math.exp(-dt_ / base.tau_r), base.guard_sigmas**2,
                    float(base.guard_run), math.ceil(base.warmup / dt_), base.reset_gap,
-                   base.reset_to, nt,
+                   base.reset_to, tables.nt,
                    base.blend * 0.5 / (1.0 - math.exp(-dt_ / base.tau_ll))]
-        self._params = np.concatenate([head, K4.ravel(), K5.ravel(), s_all, np.log(s_all), sw,
-                                       ls[4][:nt].ravel(), ls[5][:nt].ravel()])
+        # a fresh (writable) copy per instance; the tables themselves stay read-only
+        self._params = np.concatenate([head, tables.body])
         super().__init__(dt_)
 
     def _check_range(self, x: np.ndarray, name: str) -> None:

@@ -178,10 +178,9 @@ void NAME_step(NAME_state *s, NAME_real y, NAME_real out[NOUT])
         if (z <= c->guard2) {
             RUN[i] = RL(0.0);
         } else if (guarding && RUN[i] < (NAME_real)p->guard_run) {
-            /* outlier: prediction only, clipped score */
+            /* outlier: prediction only (the score still sees the innovation) */
             RUN[i] += RL(1.0);
             e = RL(0.0);
-            z = c->guard2;
         }
         X4[0 * M4 + i] = p0 + g0 * e;
         X4[1 * M4 + i] = p1 + g1 * e;
@@ -225,7 +224,6 @@ void NAME_step(NAME_state *s, NAME_real y, NAME_real out[NOUT])
         } else if (guarding && RUN[k] < (NAME_real)p->guard_run) {
             RUN[k] += RL(1.0);
             e = RL(0.0);
-            z = c->guard2;
         }
         X5[0 * M5 + i] = p0 + g0 * e;
         X5[1 * M5 + i] = p1 + g1 * e;
@@ -241,7 +239,7 @@ void NAME_step(NAME_state *s, NAME_real y, NAME_real out[NOUT])
     b = guarding ? argmax(LL, M) : M4 - 1;
     v->best = b;
     /* re-initialisation of the filters trailing the best by more than reset_gap */
-    if (p->reset_gap > RL(0.0) && guarding) {
+    if (p->reset_gap > RL(0.0) && guarding && RUN[b] == RL(0.0)) {
         const NAME_real lim = LL[b] - p->reset_gap;
         for (i = 0; i < M; ++i) {
             if (LL[i] < lim) {
