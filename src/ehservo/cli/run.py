@@ -120,7 +120,9 @@ def run(trajectory, amplitude, frequency, distance, move_time, controller, diffe
       2  bad input (option, --params file or key, unwritable --out); nothing written
       3  the loop DIVERGED (non-finite values, error beyond the stroke or an end stop
          hit): the outputs are written, diverged_at_s says when, and the error
-         measures cover only the ticks before it
+         measures cover only the ticks before it; or an ESTIMATOR FAULT (an estimate
+         beyond twice the velocity or acceleration the bench can physically reach):
+         estimator_fault_at_s says when, metrics.json's estimator_fault why
     """
     from ..control import design_params
     from ..differentiators import ARDParams
@@ -205,7 +207,8 @@ def run(trajectory, amplitude, frequency, distance, move_time, controller, diffe
     try:
         with atomic_output_dir(out_dir, members=RUN_OUTPUTS, what="--out") as tmp:
             (tmp / "metrics.json").write_text(dumps_strict(
-                {"metrics": res.metrics, "config": res.config}, indent=2) + "\n")
+                {"metrics": res.metrics, "config": res.config,
+                 "estimator_fault": res.estimator_fault}, indent=2) + "\n")
             _write_csv(tmp / "timeseries.csv", res)
             res.plot(tmp / "run.png", title=f"{trajectory}, {controller}, {differentiator}")
     except OSError as exc:
@@ -224,6 +227,16 @@ def run(trajectory, amplitude, frequency, distance, move_time, controller, diffe
                    "stroke, hit an end stop or produced non-finite values; error measures "
                    "cover only the ticks before (None if none in the window); exit status "
                    f"{EXIT_DIVERGED}", err=True)
+        raise SystemExit(EXIT_DIVERGED)
+    _exit_on_estimator_fault(res)
+
+
+def _exit_on_estimator_fault(res) -> None:
+    """Exit with the diverged status if an estimate left the bench's physical range (the
+    loop may have stayed within the stroke: the estimator, not the loop, failed)."""
+    if res.metrics.get("estimator_fault"):
+        click.echo(f"ESTIMATOR FAULT: {res.estimator_fault}; the outputs are written; exit "
+                   f"status {EXIT_DIVERGED}", err=True)
         raise SystemExit(EXIT_DIVERGED)
 
 

@@ -13,6 +13,7 @@ from ..plant import N_STATES, BenchParams, SensorParams, Sensors, rest_state
 from ..plant.integrate import DEFAULT_SUBSTEPS
 from . import controllers as _ctrl
 from ._kernels import DIFF_EXACT, LOOP_DIFF_KERNELS, REC_COLUMNS, closed_loop
+from .faults import estimator_fault
 from .metrics import compute_metrics
 from .result import SimulationResult
 
@@ -135,7 +136,11 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     Returns
     -------
     SimulationResult
-        The time series at the ticks, the metrics and the run's configuration.
+        The time series at the ticks, the metrics and the run's configuration. An estimate
+        beyond twice the bench's physical velocity or acceleration bound
+        (:mod:`ehservo.simulation.faults`) sets ``metrics["estimator_fault"]``, its time
+        ``metrics["estimator_fault_at_s"]`` and the reason ``estimator_fault`` (a sentence);
+        ``metrics["max_abs_error_whole_m"]`` covers every tick, not only the window.
 
     Raises
     ------
@@ -187,6 +192,9 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     metrics = compute_metrics(t, cols["y"], ref[:, 0], cols["u"], cols["v"], cols["a"],
                               cols["v_hat"], cols["a_hat"], stroke=plant.l, t_from=metrics_from,
                               hold_mask=hold, completed=completed)
+    fault, fault_reason = estimator_fault(t, cols["v_hat"], cols["a_hat"], plant,
+                                          completed=completed)
+    metrics.update(fault)
     config = {
         "controller": ctrl.describe(), "controller_repr": repr(ctrl.law),
         "differentiator": "exact (oracle)" if dkind == DIFF_EXACT else repr(diff), "dt_s": dt,
@@ -194,4 +202,5 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
         "metrics_from_s": metrics_from, "trajectory": repr(trajectory),
     }
     return SimulationResult(t=t, y_ref=ref[:, 0], v_ref=ref[:, 1], a_ref=ref[:, 2],
-                            jerk_ref=ref[:, 3], metrics=metrics, config=config, **cols)
+                            jerk_ref=ref[:, 3], metrics=metrics, config=config,
+                            estimator_fault=fault_reason, **cols)

@@ -17,6 +17,9 @@ METRIC_NAMES = (
     "acc_rms_error",  # RMS of a_hat - a [m/s^2]
     "diverged",  # any non-finite value, |y - y_d| beyond the stroke, or an end stop hit (bool)
     "diverged_at_s",  # time of the first diverged tick [s], None if the run did not diverge
+    "max_abs_error_whole_m",  # max |y - y_d| over every tick up to the first non-finite [m]
+    "estimator_fault",  # an estimate beyond the bench's physical bound (simulate; bool)
+    "estimator_fault_at_s",  # time of the first faulty estimate [s], None without a fault
 )
 
 
@@ -67,7 +70,10 @@ def compute_metrics(t, y, y_ref, u, v, a, v_hat, a_hat, *, stroke, t_from=0.0,
     Returns
     -------
     dict
-        The keys ``METRIC_NAMES``. A run diverges at the first tick with a non-finite
+        The keys ``METRIC_NAMES`` but the estimator-fault ones (added by ``simulate``,
+        :func:`ehservo.simulation.faults.estimator_fault`). ``max_abs_error_whole_m`` is the
+        largest |y - y_d| over every tick up to the first non-finite value, whatever the
+        window. A run diverges at the first tick with a non-finite
         value (y, u, v_hat, a_hat), an error beyond the stroke or an end-stop contact
         (``diverged_at_s`` is its time). Every measure is computed only over the ticks of the
         window *before* that tick, so no error metric ever includes a non-finite or
@@ -116,5 +122,15 @@ def compute_metrics(t, y, y_ref, u, v, a, v_hat, a_hat, *, stroke, t_from=0.0,
         "acc_rms_error": _rms(a_hat[w] - a[w]),
         "diverged": bool(diverged),
         "diverged_at_s": float(t[first]) if diverged else None,
+        "max_abs_error_whole_m": _max_abs_error_whole(e_all, yy),
     }
     return out
+
+
+def _max_abs_error_whole(e_all, y):
+    """max |y - y_d| over every tick from the first one to the last finite one [m] (no window:
+    a blow-up outside the metrics window or the piston at an end stop shows here); None if
+    the first tick is already non-finite."""
+    finite = np.isfinite(e_all) & np.isfinite(y)
+    k = int(np.argmin(finite)) if not finite.all() else e_all.size
+    return float(np.max(np.abs(e_all[:k]))) if k else None

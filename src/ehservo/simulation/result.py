@@ -53,6 +53,9 @@ class SimulationResult:
         Metrics of the run (see :func:`ehservo.simulation.compute_metrics`).
     config : dict
         The run's settings.
+    estimator_fault : str or None
+        Why an estimate was flagged as a fault (its time, value and the physical bound it
+        exceeds; :mod:`ehservo.simulation.faults`), None without a fault.
     """
 
     t: np.ndarray
@@ -74,6 +77,7 @@ class SimulationResult:
     jerk_ref: np.ndarray
     metrics: dict = field(default_factory=dict)
     config: dict = field(default_factory=dict)
+    estimator_fault: str | None = None
 
     _SERIES = ("t", "y_ref", "y", "y_meas", "y_hat", "v_ref", "v", "v_hat", "a_ref", "a",
                "a_hat", "jerk_ref", "p1", "p2", "p1_meas", "p2_meas", "u")

@@ -67,8 +67,8 @@ def run_one(spec: SweepSpec, index: int) -> dict:
         res = simulate(**spec.simulate_kwargs(r))
         for k, v in res.metrics.items():
             metrics[k] = math.nan if v is None else v
-        if res.metrics["diverged"]:
-            status = "diverged"
+        if res.metrics["diverged"] or res.metrics.get("estimator_fault"):
+            status = "diverged"  # an estimator fault counts as one (ehservo run: exit 3)
     except Exception as exc:  # a run that raises is a row, not a crash of the sweep
         status = "error"
         err = f"{type(exc).__name__}: {exc}"
