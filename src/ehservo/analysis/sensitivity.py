@@ -105,7 +105,7 @@ def law_gains(controller, y0, controller_options=None, params=None):
 
 
 def error_sensitivity(controller, y0, controller_options=None, params=None, *, dt=1e-3,
-                      dry_friction=False):
+                      dry_friction=False, differentiator=None):
     """Linear system from the estimation errors to the position error, at rest at ``y0``.
 
     Parameters
@@ -126,14 +126,24 @@ def error_sensitivity(controller, y0, controller_options=None, params=None, *, d
     dry_friction : bool
         Include the presliding slope of the bench's dry friction in its damping (default
         False, as :func:`ehservo.plant.linearize`).
+    differentiator : str, Differentiator or None
+        None (default): the law is fed the true v and a plus the errors ``n_v``, ``n_a``.
+        Otherwise a linear estimator put inside the sampled loop, fed ``y + n_y``:
+        ``"central"`` (eq. (23)), a :class:`~ehservo.differentiators.CentralDifference` or
+        :class:`~ehservo.differentiators.KalmanDifferentiator` / ``Kalman`` object (its
+        steady-state gain), or one filter of the ``auto`` bank
+        (:meth:`ehservo.differentiators.AutoKalman.bank_filter`); its period must be ``dt``.
+        ``n_v`` and ``n_a`` are then errors added to its outputs. The closed-loop poles
+        then say whether that estimator destabilises the law.
 
     Returns
     -------
     control.StateSpace
         Inputs ``n_v`` (velocity-estimate error [m/s]), ``n_a`` (acceleration-estimate error
         [m/s^2]), ``n_y`` (position-measurement noise [m]); output ``e`` (position error
-        y - y_d [m]); states ``y, v, a, xs, vs`` (deviations [m, m/s, m/s^2, -, 1/s]). Discrete with
-        ``dt`` unless ``dt`` is None.
+        y - y_d [m]); states ``y, v, a, xs, vs`` (deviations [m, m/s, m/s^2, -, 1/s]), then
+        the estimator's states (``d0, d1, ...``) if one is inside. Discrete with ``dt``
+        unless ``dt`` is None.
     """
     control = _control()
     plant = BenchParams() if params is None else params
@@ -152,12 +162,21 @@ def error_sensitivity(controller, y0, controller_options=None, params=None, *, d
     C = np.zeros((1, n))
     C[0, 0] = 1.0
     names = dict(inputs=list(SENSITIVITY_INPUTS), outputs=["e"], states=list(names_x))
+    if differentiator is not None and dt is None:
+        raise ValueError("differentiator= needs the sampled loop (dt > 0): the estimators are "
+                         "discrete-time")
     if dt is None:
         return control.ss(A + B @ Kx[None, :], B @ Kn, C, np.zeros((1, 3)), **names)
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be a positive period [s] or None, got {dt!r}")
     d = control.c2d(control.ss(A, B, np.eye(n), np.zeros((n, 1))), dt, method="zoh")
     Phi, Gam = np.asarray(d.A), np.asarray(d.B)
+    if differentiator is not None:
+        from ._estimators import closed_loop_with_estimator
+
+        Acl, Bcl, Ccl, nd = closed_loop_with_estimator(Phi, Gam, Kx, g, differentiator, dt)
+        names["states"] = list(names_x) + [f"d{i}" for i in range(nd)]
+        return control.ss(Acl, Bcl, Ccl, np.zeros((1, 3)), dt, **names)
     return control.ss(Phi + Gam @ Kx[None, :], Gam @ Kn, C, np.zeros((1, 3)), dt, **names)
 
 

@@ -250,11 +250,11 @@ class AutoKalman(Differentiator):
         dt_ = float(dt) if isinstance(dt, int | float) else dt
         from ._base import check_dt
         dt_ = check_dt(dt_)
+        tables = _tables(dt_, base.bandwidth_min, base.bandwidth_max, base.per_decade,
+                         tuple(base.orders))
         for name, tau in (("tau_ll", base.tau_ll), ("tau_r", base.tau_r)):
             if tau <= dt_:
                 raise ValueError(f"{name} ({tau:g} s) must exceed dt = {dt_:g} s")
-        tables = _tables(dt_, base.bandwidth_min, base.bandwidth_max, base.per_decade,
-                         tuple(base.orders))
         self.rhos = {4: tables.rhos4, 5: tables.rhos5}
         self.m4, self.m5 = tables.m4, tables.m5
         m = self.m4 + self.m5
@@ -359,6 +359,40 @@ class AutoKalman(Differentiator):
         b = int(st[S_BEST])
         n, i = (4, b) if b < self.m4 else (5, b - self.m4)
         return n, float(self.rhos[n][i] / self.dt ** (2 * n - 1))
+
+    @property
+    def bank_size(self) -> int:
+        """Number of filters of the bank (order 4 first, then order 5, each slow to fast)."""
+        return self.m4 + self.m5
+
+    def bank_filter(self, index: int):
+        """Filter ``index`` of the bank alone, as a linear Kalman differentiator.
+
+        Its steady-state gain equals the bank member's (the gain depends on q / r only);
+        for the linear analysis (:func:`ehservo.analysis.error_sensitivity`) and studies.
+
+        Parameters
+        ----------
+        index : int
+            0 .. ``bank_size - 1``; the numbering of :meth:`selected` (order 4 first).
+
+        Returns
+        -------
+        KalmanDifferentiator
+            Of the member's order, q / r [1/s^(2n-1)] (r = 1 in the signal's unit squared),
+            returning f, f', f''.
+        """
+        from .kalman import KalmanDifferentiator
+
+        m = self.m4 + self.m5
+        if isinstance(index, bool) or not isinstance(index, int | np.integer) or not (
+                -m <= index < m):
+            raise ValueError(f"index must be an integer in 0..{m - 1}, got {index!r}")
+        i = int(index) % m
+        n, j = (4, i) if i < self.m4 else (5, i - self.m4)
+        rho = float(self.rhos[n][j])
+        return KalmanDifferentiator(self.dt, n, q=rho / self.dt ** (2 * n - 1), r=1.0,
+                                    derivatives=2)
 
     def noise_variance(self, state: np.ndarray | None = None) -> float:
         """Current estimate of the measurement-noise variance r [U^2].
