@@ -5,8 +5,9 @@ from .sensitivity import (
     error_sensitivity,
     estimate_errors,
     law_gains,
+    loop_safe_members,
     predict_error,
 )
 
 __all__ = ["SENSITIVITY_INPUTS", "error_sensitivity", "estimate_errors", "law_gains",
-           "predict_error"]
+           "loop_safe_members", "predict_error"]

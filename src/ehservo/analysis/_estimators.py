@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["closed_loop_with_estimator", "linear_estimator"]
+__all__ = ["closed_loop_with_estimator", "kalman_blocks", "linear_estimator"]
 
 
 def linear_estimator(differentiator, dt):
@@ -56,19 +56,27 @@ def linear_estimator(differentiator, dt):
         Bd = np.array([1.0, 0.0, dv, 0.0])
         return Ad, Bd, np.vstack([cv, ca]), np.array([dv, da])
     if isinstance(d, Kalman):
-        n = d.n_states
-        if n < 3:
+        if d.n_states < 3:
             raise ValueError(f"{d!r} estimates no acceleration (needs >= 3 states)")
-        F = d._params[3:3 + n * n].reshape(n, n)
-        K = np.asarray(d.steady_gain, dtype=float)
-        H = np.zeros((1, n))
-        H[0, 0] = 1.0
-        # w_k = s_(k-1); s_k = (I - K H) F w_k + K y_k; outputs rows 1, 2 of s_k
-        Ad = (np.eye(n) - np.outer(K, H)) @ F
-        return Ad, K.copy(), Ad[1:3].copy(), K[1:3].copy()
+        return kalman_blocks(np.asarray(d.steady_gain, dtype=float), dt)
     raise TypeError(f"differentiator {d!r} is not one of the linear estimators (central, "
                     "kalman, a filter of the auto bank); the ARD, Levant and the auto bank "
                     "as a whole are nonlinear")
+
+
+def kalman_blocks(K, dt):
+    """(Ad, Bd, Cz, Dz) of the steady-state Kalman differentiator of gain K [SI] (n states,
+    the integrated-Wiener model's F at period dt [s])."""
+    import math
+
+    n = K.shape[0]
+    F = np.array([[dt ** (j - i) / math.factorial(j - i) if j >= i else 0.0
+                   for j in range(n)] for i in range(n)])
+    H = np.zeros((1, n))
+    H[0, 0] = 1.0
+    # w_k = s_(k-1); s_k = (I - K H) F w_k + K y_k; outputs rows 1, 2 of s_k
+    Ad = (np.eye(n) - np.outer(K, H)) @ F
+    return Ad, K.copy(), Ad[1:3].copy(), K[1:3].copy()
 
 
 def closed_loop_with_estimator(Phi, Gam, Kx, g, differentiator, dt):
@@ -94,7 +102,8 @@ def closed_loop_with_estimator(Phi, Gam, Kx, g, differentiator, dt):
         (A, B, C, nd): closed-loop matrices over [plant states, estimator states], inputs
         (n_v, n_a, n_y), output e; nd the number of estimator states.
     """
-    Ad, Bd, Cz, Dz = linear_estimator(differentiator, dt)
+    Ad, Bd, Cz, Dz = (differentiator if isinstance(differentiator, tuple)
+                      else linear_estimator(differentiator, dt))
     n, nd = Phi.shape[0], Ad.shape[0]
     C = np.zeros(n)
     C[0] = 1.0

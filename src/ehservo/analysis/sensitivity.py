@@ -39,7 +39,7 @@ import numpy as np
 from ..plant import BenchParams, friction_dry_slope, linearize, rest_state
 
 __all__ = ["SENSITIVITY_INPUTS", "error_sensitivity", "estimate_errors", "law_gains",
-           "predict_error"]
+           "loop_safe_members", "predict_error"]
 
 #: input names of the sensitivity system and their units
 SENSITIVITY_INPUTS = ("n_v", "n_a", "n_y")
@@ -147,6 +147,80 @@ def error_sensitivity(controller, y0, controller_options=None, params=None, *, d
     """
     control = _control()
     plant = BenchParams() if params is None else params
+    g, A, B, names_x, Kx, Kn = _open_loop(controller, y0, controller_options, plant,
+                                          dry_friction)
+    n = A.shape[0]
+    C = np.zeros((1, n))
+    C[0, 0] = 1.0
+    names = dict(inputs=list(SENSITIVITY_INPUTS), outputs=["e"], states=list(names_x))
+    if differentiator is not None and dt is None:
+        raise ValueError("differentiator= needs the sampled loop (dt > 0): the estimators are "
+                         "discrete-time")
+    if dt is None:
+        return control.ss(A + B @ Kx[None, :], B @ Kn, C, np.zeros((1, 3)), **names)
+    Phi, Gam = _zoh(A, B, dt)
+    if differentiator is not None:
+        from ._estimators import closed_loop_with_estimator
+
+        Acl, Bcl, Ccl, nd = closed_loop_with_estimator(Phi, Gam, Kx, g, differentiator, dt)
+        names["states"] = list(names_x) + [f"d{i}" for i in range(nd)]
+        return control.ss(Acl, Bcl, Ccl, np.zeros((1, 3)), dt, **names)
+    return control.ss(Phi + Gam @ Kx[None, :], Gam @ Kn, C, np.zeros((1, 3)), dt, **names)
+
+
+def _zoh(A, B, dt):
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a positive period [s] or None, got {dt!r}")
+    d = _control().c2d(_control().ss(A, B, np.eye(A.shape[0]), np.zeros((A.shape[0], 1))),
+                       dt, method="zoh")
+    return np.asarray(d.A), np.asarray(d.B)
+
+
+def loop_safe_members(controller, auto, y0s, controller_options=None, params=None):
+    """The filters of an ``auto`` bank with which the sampled loop is stable at every y0.
+
+    Each filter alone is put inside the loop linearised at rest (:func:`error_sensitivity`
+    with ``differentiator=auto.bank_filter(i)``); it is kept if every closed-loop pole lies
+    strictly inside the unit circle at each position of ``y0s`` (the loop's poles include
+    the filter's own: a slow filter's are close to 1 whatever the law, so no margin is
+    asked).
+
+    Parameters
+    ----------
+    controller : str or object
+        As for :func:`error_sensitivity`.
+    auto : AutoKalman
+        The bank (its ``dt`` is the loop's period).
+    y0s : sequence of float
+        Positions of rest [m] (e.g. the reference's extremes and middle).
+    controller_options : dict or None
+        Passed to the controller's constructor.
+    params : BenchParams or None
+        The bench.
+
+    Returns
+    -------
+    tuple
+        (members, radii): the kept indices (the numbering of ``auto.bank_filter``) and the
+        largest pole modulus of every filter (max over ``y0s``), shape (bank_size,).
+    """
+    from ._estimators import closed_loop_with_estimator, kalman_blocks
+
+    plant = BenchParams() if params is None else params
+    radii = np.zeros(auto.bank_size)
+    blocks = [kalman_blocks(auto.bank_gain(i)[1], auto.dt) for i in range(auto.bank_size)]
+    for y0 in y0s:
+        g, A, B, _, Kx, _ = _open_loop(controller, y0, controller_options, plant, False)
+        Phi, Gam = _zoh(A, B, auto.dt)
+        for i, blk in enumerate(blocks):
+            Acl = closed_loop_with_estimator(Phi, Gam, Kx, g, blk, auto.dt)[0]
+            radii[i] = max(radii[i], float(np.max(np.abs(np.linalg.eigvals(Acl)))))
+    return tuple(int(i) for i in np.flatnonzero(radii < 1.0)), radii
+
+
+def _open_loop(controller, y0, controller_options, plant, dry_friction):
+    """Law slopes, linear bench (A, B, state names) and the law's feedbacks Kx (true
+    states) and Kn (errors) at rest at y0."""
     g = law_gains(controller, y0, controller_options, plant)
     A, B, names_x = _plant_yva_spool(plant, float(y0), dry_friction)
     n = A.shape[0]
@@ -159,25 +233,7 @@ def error_sensitivity(controller, y0, controller_options=None, params=None, *, d
     Kx[1] = g["v"] + k_pl * c / plant.S
     Kx[2] = g["a"] + k_pl * plant.M / plant.S
     Kn = np.array([[g["v"], g["a"], g["y"]]])
-    C = np.zeros((1, n))
-    C[0, 0] = 1.0
-    names = dict(inputs=list(SENSITIVITY_INPUTS), outputs=["e"], states=list(names_x))
-    if differentiator is not None and dt is None:
-        raise ValueError("differentiator= needs the sampled loop (dt > 0): the estimators are "
-                         "discrete-time")
-    if dt is None:
-        return control.ss(A + B @ Kx[None, :], B @ Kn, C, np.zeros((1, 3)), **names)
-    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be a positive period [s] or None, got {dt!r}")
-    d = control.c2d(control.ss(A, B, np.eye(n), np.zeros((n, 1))), dt, method="zoh")
-    Phi, Gam = np.asarray(d.A), np.asarray(d.B)
-    if differentiator is not None:
-        from ._estimators import closed_loop_with_estimator
-
-        Acl, Bcl, Ccl, nd = closed_loop_with_estimator(Phi, Gam, Kx, g, differentiator, dt)
-        names["states"] = list(names_x) + [f"d{i}" for i in range(nd)]
-        return control.ss(Acl, Bcl, Ccl, np.zeros((1, 3)), dt, **names)
-    return control.ss(Phi + Gam @ Kx[None, :], Gam @ Kn, C, np.zeros((1, 3)), dt, **names)
+    return g, A, B, names_x, Kx, Kn
 
 
 def _plant_yva_spool(plant, y0, dry_friction):

@@ -183,14 +183,33 @@ def _least_squares_gains(n):
 
 @dataclass(frozen=True)
 class _Tables:
-    """The data-independent part of the bank for one (dt, bank options): built once."""
+    """The data-independent part of the whole bank for one (dt, bank options): built once;
+    arrays read-only (shared by every instance)."""
 
     m4: int
     m5: int
-    nt: int
     rhos4: np.ndarray
     rhos5: np.ndarray
-    body: np.ndarray      # params after the head: K4, K5, s, log s, sw, T4, T5 (read-only)
+    K4: np.ndarray        # (4, m4) steady gains [SI]
+    K5: np.ndarray        # (5, m5)
+    s_all: np.ndarray     # (m4 + m5,) innovation variance / r
+    sw: np.ndarray        # (m4 + m5,) sample at which each filter takes its steady gain
+    T4: np.ndarray        # (nt, 4) start-up gains [SI]
+    T5: np.ndarray        # (nt, 5)
+
+    def body(self, members=None):
+        """Kernel params after the head (K4, K5, s, log s, sw, T4, T5) for the filters
+        ``members`` (indices, order 4 first; None: all), and the start-up table length."""
+        if members is None:
+            k4, k5, s, sw = self.K4, self.K5, self.s_all, self.sw
+        else:
+            idx = np.asarray(members, dtype=int)
+            k4 = self.K4[:, idx[idx < self.m4]]
+            k5 = self.K5[:, idx[idx >= self.m4] - self.m4]
+            s, sw = self.s_all[idx], self.sw[idx]
+        nt = int(sw.max()) + 1 if sw.size else 1
+        return np.concatenate([k4.ravel(), k5.ravel(), s, np.log(s), sw,
+                               self.T4[:nt].ravel(), self.T5[:nt].ravel()]), nt
 
 
 @functools.lru_cache(maxsize=64)
@@ -211,11 +230,11 @@ def _tables(dt, bandwidth_min, bandwidth_max, per_decade, orders):
             sw.append(float(below[0]) if below.size else float(_MAX_START))
     sw = np.array(sw)
     nt = int(sw.max()) + 1 if sw.size else 1
-    body = np.concatenate([K4.ravel(), K5.ravel(), s_all, np.log(s_all), sw,
-                           ls[4][:nt].ravel(), ls[5][:nt].ravel()])
-    for a in (r4, r5, body):
-        a.flags.writeable = False
-    return _Tables(K4.shape[1], K5.shape[1], nt, r4, r5, body)
+    t = _Tables(K4.shape[1], K5.shape[1], r4, r5, K4, K5, s_all, sw, ls[4][:nt].copy(),
+                ls[5][:nt].copy())
+    for name in ("rhos4", "rhos5", "K4", "K5", "s_all", "sw", "T4", "T5"):
+        getattr(t, name).flags.writeable = False
+    return t
 
 
 @register_method("auto", max_order=2, loop_kind=auto_step, options=tuple(
@@ -230,6 +249,10 @@ class AutoKalman(Differentiator):
         Sampling period [s].
     params : AutoKalmanParams, optional
         Settings (module docstring); the defaults need no knowledge of the signal or noise.
+    members : sequence of int, optional
+        Keep only these filters of the bank (indices, order 4 first, each order slow to
+        fast; default all). :func:`ehservo.simulate` keeps the filters with which the
+        linearised loop is stable (:func:`ehservo.analysis.loop_safe_members`).
     **overrides
         Fields of :class:`AutoKalmanParams` to change.
     """
@@ -238,7 +261,8 @@ class AutoKalman(Differentiator):
     _step_kernel = staticmethod(auto_step)
     _run_kernel = staticmethod(auto_run)
 
-    def __init__(self, dt: float, params: AutoKalmanParams | None = None, **overrides):
+    def __init__(self, dt: float, params: AutoKalmanParams | None = None, *,
+                 members=None, **overrides):
         base = params if params is not None else AutoKalmanParams()
         if overrides:
             unknown = set(overrides) - set(asdict(base))
@@ -255,18 +279,35 @@ class AutoKalman(Differentiator):
         for name, tau in (("tau_ll", base.tau_ll), ("tau_r", base.tau_r)):
             if tau <= dt_:
                 raise ValueError(f"{name} ({tau:g} s) must exceed dt = {dt_:g} s")
-        self.rhos = {4: tables.rhos4, 5: tables.rhos5}
-        self.m4, self.m5 = tables.m4, tables.m5
+        full = tables.m4 + tables.m5
+        if members is not None:
+            try:
+                members = tuple(sorted({int(i) for i in members}))
+            except (TypeError, ValueError):
+                raise ValueError(f"members must be filter indices (integers), got "
+                                 f"{members!r}") from None
+            if not members or members[0] < 0 or members[-1] >= full:
+                raise ValueError(f"members must be a non-empty set of indices in "
+                                 f"0..{full - 1} (the bank of {full} filters), got {members!r}")
+            if len(members) == full:
+                members = None
+        #: indices (in the whole bank, order 4 first) of the filters kept; None: all
+        self.members = members
+        body, nt = tables.body(members)
+        keep = np.arange(full) if members is None else np.asarray(members)
+        self.rhos = {4: tables.rhos4[keep[keep < tables.m4]],
+                     5: tables.rhos5[keep[keep >= tables.m4] - tables.m4]}
+        self.m4, self.m5 = len(self.rhos[4]), len(self.rhos[5])
         m = self.m4 + self.m5
         self._state_size = S_HEAD + 4 * self.m4 + 5 * self.m5 + 2 * m
         head = np.zeros(P_HEAD)
         head[:] = [self.m4, self.m5, dt_, math.exp(-dt_ / base.tau_ll),
                    1.0 - math.exp(-dt_ / base.tau_r), base.guard_sigmas**2,
                    float(base.guard_run), math.ceil(base.warmup / dt_), base.reset_gap,
-                   base.reset_to, tables.nt,
+                   base.reset_to, nt,
                    base.blend * 0.5 / (1.0 - math.exp(-dt_ / base.tau_ll))]
-        # a fresh (writable) copy per instance; the tables themselves stay read-only
-        self._params = np.concatenate([head, tables.body])
+        # a fresh (writable) array per instance; the tables themselves stay read-only
+        self._params = np.concatenate([head, body])
         super().__init__(dt_)
 
     def _check_range(self, x: np.ndarray, name: str) -> None:
@@ -394,6 +435,19 @@ class AutoKalman(Differentiator):
         return KalmanDifferentiator(self.dt, n, q=rho / self.dt ** (2 * n - 1), r=1.0,
                                     derivatives=2)
 
+    def bank_gain(self, index: int) -> tuple[int, np.ndarray]:
+        """Model order and steady gain [SI: 1, 1/s, 1/s^2, ...] of filter ``index`` (the
+        numbering of :meth:`bank_filter`), read from the kernel's parameters (no solve)."""
+        m = self.m4 + self.m5
+        i = int(index)
+        if not 0 <= i < m:
+            raise ValueError(f"index must be in 0..{m - 1}, got {index!r}")
+        o = P_HEAD
+        if i < self.m4:
+            return 4, self._params[o:o + 4 * self.m4].reshape(4, self.m4)[:, i].copy()
+        o += 4 * self.m4
+        return 5, self._params[o:o + 5 * self.m5].reshape(5, self.m5)[:, i - self.m4].copy()
+
     def noise_variance(self, state: np.ndarray | None = None) -> float:
         """Current estimate of the measurement-noise variance r [U^2].
 
@@ -411,4 +465,5 @@ class AutoKalman(Differentiator):
         return float(st[S_R])
 
     def __repr__(self) -> str:
-        return f"AutoKalman(dt={self.dt!r}, filters={self.m4 + self.m5})"
+        kept = "" if self.members is None else f", members={self.members!r}"
+        return f"AutoKalman(dt={self.dt!r}, filters={self.m4 + self.m5}{kept})"

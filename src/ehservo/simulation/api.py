@@ -101,6 +101,9 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
         ``differentiator_options={"L": ...}``, ``"central"``, eq. (23)), an order-2
         differentiator object with this ``dt``, or ``"exact"``: the plant's true y, v, a fed
         to the controller (an oracle for studies and plumbing tests, not a differentiator).
+        ``"auto"`` by name keeps only the filters of its bank with which the linearised
+        loop is stable (:mod:`ehservo.simulation.loop_safe`; ``config["auto_bank"]`` says
+        how many); an ``AutoKalman`` object is used as given.
     duration : float, optional
         Simulated time [s], > 0; default ``trajectory.t_end``.
     seed : int or numpy.random.Generator
@@ -177,6 +180,11 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     ref = np.ascontiguousarray(np.column_stack(trajectory.evaluate(t)), dtype=np.float64)
     if ref.shape != (n, 4) or not np.all(np.isfinite(ref)):
         raise ValueError("trajectory.evaluate(t) must return 4 finite arrays (y, v, a, jerk)")
+    auto_note = None
+    if isinstance(differentiator, str) and get_method(differentiator).name == "auto":
+        from .loop_safe import loop_safe_auto
+
+        diff, auto_note = loop_safe_auto(diff, ctrl.law, plant, ref[:, 0])
     x_init = (rest_state(plant, float(ref[0, 0])) if x0 is None
               else check_state_vector("x0", x0, N_STATES))
     sensors = Sensors(plant, seed, sensor_params or SensorParams())
@@ -201,6 +209,8 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
         "duration_s": duration, "seed": seed, "n_sub": n_sub, "delay": bool(delay),
         "metrics_from_s": metrics_from, "trajectory": repr(trajectory),
     }
+    if auto_note is not None:
+        config["auto_bank"] = auto_note
     return SimulationResult(t=t, y_ref=ref[:, 0], v_ref=ref[:, 1], a_ref=ref[:, 2],
                             jerk_ref=ref[:, 3], metrics=metrics, config=config,
                             estimator_fault=fault_reason, **cols)
