@@ -50,6 +50,20 @@ def test_auto_within_1p25_of_oracle_kalman(case, seed):
     assert e[2] <= 1.25 * best_a, (e[2] / best_a, e[2], best_a)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_auto_within_1p25_of_oracle_kalman_for_every_seed_0_to_9(case):
+    """The bound on every seed 0-9 (issue 20), each with its own oracle (the grid's filters
+    are built once and shared, :func:`~ehservo.differentiators.testing.oracle_kalman`)."""
+    worst = []
+    for seed in range(10):
+        s, x, (best_v, best_a, _, _) = _case(case, seed)
+        e = rms_errors(AutoKalman(DT).run(x), s)
+        worst.append((e[1] / best_v, e[2] / best_a, seed))
+    worst = np.array(worst)
+    assert worst[:, 0].max() <= 1.25 and worst[:, 1].max() <= 1.25, worst
+
+
 def test_oracle_is_not_at_the_edge_of_its_grid():
     """The oracle's q lies inside its grid (otherwise the grid, not the filter, limits it)."""
     from ehservo.differentiators.testing import _ORACLE_RHO

@@ -6,6 +6,7 @@ on signals with known derivatives.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -166,6 +167,15 @@ def noise_variance(noise: float = BENCH_NOISE, lsb: float = BENCH_LSB) -> float:
 _ORACLE_RHO = 10.0 ** np.arange(-34.0, -1.0, 0.5)
 
 
+@functools.lru_cache(maxsize=512)
+def _oracle_filter(dt, n, q, r):
+    """One filter of the oracle's grid, built once (its gain tables cost a Riccati solve and
+    up to 2e5 rows of diffuse gains; ``run`` does not change the object, so it is shared)."""
+    from .kalman import KalmanDifferentiator
+
+    return KalmanDifferentiator(dt, n, q=q, r=r)
+
+
 def oracle_kalman(x, sig: TestSignal, dt: float, r: float, t0: float = 1.0, orders=(4, 5),
                   rhos=None, t_end: float | None = None):
     """Best :class:`~ehservo.differentiators.kalman.KalmanDifferentiator` errors over model
@@ -178,8 +188,6 @@ def oracle_kalman(x, sig: TestSignal, dt: float, r: float, t0: float = 1.0, orde
     Returns ``(best_velocity_rms, best_acceleration_rms, (order, q) for velocity,
     (order, q) for acceleration)``.
     """
-    from .kalman import KalmanDifferentiator
-
     if rhos is None:
         rhos = _ORACLE_RHO
     m = sig.t >= t0
@@ -189,7 +197,7 @@ def oracle_kalman(x, sig: TestSignal, dt: float, r: float, t0: float = 1.0, orde
     for n in orders:
         for rho in rhos:
             q = rho * r / dt ** (2 * n - 1)
-            z = KalmanDifferentiator(dt, n, q=q, r=r).run(x)
+            z = _oracle_filter(float(dt), n, float(q), float(r)).run(x)
             for j in (0, 1):
                 e = float(np.sqrt(np.mean((z[m, j + 1] - sig.truth[m, j + 1]) ** 2)))
                 if e < best[j]:
