@@ -15,7 +15,7 @@ TR = paper_trajectories(False)
 @pytest.mark.parametrize("name", ["sine", "quintic"])
 def test_eq16_with_auto_stays_within_1_mm_over_the_whole_run_for_seeds_0_to_49(name):
     """Before the fix: dozens of runs beyond 1 mm (the worst 0.2 m, an end stop); measured
-    after it: at most 0.27 mm (sine) and 0.23 mm (quintic), no estimator fault. About 12 s
+    after it: at most 0.27 mm (sine) and 0.17 mm (quintic), no estimator fault. About 12 s
     per trajectory on a quiet machine (50 runs)."""
     worst = []
     for seed in range(50):
