@@ -36,41 +36,72 @@ quantisation, RMS over t > 1 s; "ratios" = auto / oracle Kalman, worst over the 
    With the earlier gaps 3 / 1 of item 4 and tau_r = 0.5 s, tau_ll = 0.3 s gave ratios
    1.27 / 1.60 (the choice hops between neighbours), 0.5 s 1.17 / 1.33, 1 s 1.09 / 1.17.
 4. Re-initialisation: a filter whose score trails the best by more than ``reset_gap`` = 0.3
-   takes the best filter's state and a score ``reset_to`` = 0.1 below it. Without it, a
-   slow filter spent seconds converging from the start, and the scores could not turn round
-   after a regime change (overtaking from a gap G at a per-sample advantage D takes
-   tau_ll ln((G + D) / D)): with gaps 3 / 1 (tau_ll = 1 s, tau_r = 0.5 s) the
-   noise-switch case measured 1.74 / 2.69, with 0.3 / 0.1 1.47 / 2.64, and with tau_r
-   = 0.2 s as well 1.17 / 1.30 (two filters per decade; 1.19 / 1.35 with the default one).
+   takes the best filter's state and a score ``reset_to`` = 0.1 below it, only at a sample
+   the best filter took (its innovation within the guard, item 6): a state that has been
+   predicting open loop is never copied. Without re-initialisation, a slow filter spent
+   seconds converging from the start, and the scores could not turn round after a regime
+   change (overtaking from a gap G at a per-sample advantage D takes tau_ll ln((G + D) /
+   D)): with gaps 3 / 1 (tau_ll = 1 s, tau_r = 0.5 s) the noise-switch case measured
+   1.74 / 2.69, with 0.3 / 0.1 1.47 / 2.64, and with tau_r = 0.2 s as well 1.17 / 1.30 (two
+   filters per decade; 1.19 / 1.35 with the default one).
 5. Start-up: each filter uses the growing-memory least-squares gains of its order (the
    q = 0 diffuse start, data-independent, one table per order) until they fall below its
    steady gain, then its steady gain. Starting on steady gains gave ratios up to 9.7 / 96
    (100 mm @ 0.1 Hz: the slow filters had not converged by t = 1 s).
 6. Outlier guard: a sample whose normalised innovation exceeds ``guard_sigmas``^2 = 25 is
-   not used by that filter (prediction only, clipped score) for at most ``guard_run`` = 3
-   consecutive samples; the filter then takes every sample until its innovation is back
-   below the threshold (letting it reject 3 of every 4 samples made lagging filters
-   diverge). A 1 mm single-sample glitch then changes no estimate by more than its steady
-   RMS error (0 ms to recover, tested); the tuned Kalman filter needs 260 ms, the ARD
-   170 ms.
+   not used by that filter (prediction only) for at most ``guard_run`` = 3 consecutive
+   samples; the filter then takes every sample until its innovation is back below the
+   threshold (letting it reject 3 of every 4 samples made lagging filters diverge). The
+   score of a rejected sample is that of its real innovation (capped at 4 guard_sigmas^2,
+   as every term), so rejecting never scores better than taking the sample. A 1 mm
+   single-sample glitch then changes no estimate by more than its steady RMS error (0 ms to
+   recover, tested); the tuned Kalman filter needs 260 ms, the ARD 170 ms.
 7. No scores during the first ``warmup`` = 50 ms (r is then a plain mean of its first
    terms); the fastest order-4 filter is output meanwhile.
 
-Known limit (measured, report.md study): in the closed loop with the default backstepping
-gains (50, 700, 700), ``auto`` selects its fastest filters on the loop's own high-frequency
-motion and the loop oscillates (sine, seed 0: 17 mm mean error against 68 um with the ARD);
-with the high gains (30, 1000, 1000) it beats the ARD (25 um against 33 um), with desired
-compensation it equals it (4.5 um).
+Bounded by construction (issue 20). Before items 4 and 6 took their present form, a
+rejected sample was scored guard_sigmas^2 (25) while a taken large innovation scored up to
+100, so the best filter was usually one that was rejecting, i.e. extrapolating open loop;
+re-initialisation copied that state into every trailing filter and reset their rejection
+counters, so the bank as a whole rejected about 92 % of the samples for ever (measured on the
+issue's 1 mm step in +-10 um noise: every filter had a rejection run going on 90-92 % of the
+samples after t = 1 s) and extrapolated polynomials: 1.3e8 m/s. Either change alone removes
+it (score alone: 0.23 m/s; re-initialisation alone: 1.7 m/s); with both, 0.23 m/s (ARD: 0.21
+m/s). Now every filter is a steady-state Kalman filter that predicts open loop for at most
+``guard_run`` samples in a row, re-initialisation copies only a state that took the current
+sample, and the output is a convex blend of the filters' estimates. Tested with hypothesis
+over random piecewise signals (steps, ramps, sines, spikes, plateaus at a limit, noise
+switching): peak |v_hat| never above max(1.5 x the ARD's, 5 ptp(x) / dt); after a noisy step
+back within the fastest filter's steady error in 16-106 ms (the issue asked 50 ms: the
+bank's fastest order-4 filter alone needs 59 ms for a step of 1000 noise bounds);
+tests/differentiators/test_auto_bounded.py.
+
+Built once: the bank's gains and start-up tables depend only on (dt, bandwidth_min,
+bandwidth_max, per_decade, orders) and are cached (``_tables``); a later ``AutoKalman`` (or
+``differentiate(..., method="auto")``) at the same dt costs about 1 ms instead of 0.6 s
+(benchmarks/bench_auto.py).
+
+In the closed loop (measured, tests/simulation/test_auto_in_loop.py, report.md): each filter
+alone inside the loop linearised at rest (:func:`ehservo.analysis.error_sensitivity` with
+``differentiator=``) shows that eq. (16) with its default gains (50, 700, 700) is unstable
+with every filter from 0.8 to 40 Hz (largest pole modulus up to 1.028 per tick); the bank's
+likelihood then favours the filter that explains the loop's own oscillation, and on 6 of 50
+seeds of the sine the bank locked onto the fastest order-5 filter and oscillated at 22-28 mm.
+:func:`ehservo.simulate` given ``"auto"`` by name therefore keeps only the filters with which
+the linearised loop is stable (``members``; 9 of 45 for eq. (16), all 45 for desired
+compensation and the linear law): eq. (16) + auto then stays within 0.27 mm over every whole
+run of seeds 0-49 on the sine and the quintic (31-32 um mean error on the sine, against 68 um
+with the ARD); desired compensation is unchanged (4.5 um).
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ._auto_bank import _MAX_START, _tables  # noqa: F401 (_MAX_START: the table length)
 from ._base import Differentiator, _check_finite_output, check_positive, check_signal
 from ._kalman_kernels import (
     P_HEAD,
@@ -81,11 +112,7 @@ from ._kalman_kernels import (
     auto_step,
 )
 from .ard import SPREAD_MIN, X_MAX
-from .kalman import diffuse_gains, steady_state
 from .registry import register_method
-
-#: longest start-up table [samples]
-_MAX_START = 20_000
 
 __all__ = ["AutoKalman", "AutoKalmanParams"]
 
@@ -149,92 +176,6 @@ class AutoKalmanParams:
             raise ValueError(f"orders must be (4,), (5,) or (4, 5), got {self.orders!r}")
         if int(self.guard_run) != self.guard_run or self.guard_run < 0:
             raise ValueError(f"guard_run must be an integer >= 0, got {self.guard_run!r}")
-
-
-def _bank(n, dt, bandwidth_min, bandwidth_max, per_decade):
-    """Steady gains (SI, shape (n, M)), innovation ratios s (M,) and rho (M,) of one order's
-    filters."""
-    # a filter faster than a tenth of the sampling rate is only a noise amplifier
-    f_hi = min(bandwidth_max, 0.1 / dt)
-    if f_hi <= bandwidth_min:
-        raise ValueError(f"bandwidth_min ({bandwidth_min:g} Hz) must be below "
-                         f"min(bandwidth_max, 0.1 / dt) = {f_hi:g} Hz at dt = {dt:g} s")
-    lo = 2 * n * math.log10(2 * math.pi * dt * bandwidth_min)
-    hi = 2 * n * math.log10(2 * math.pi * dt * f_hi)
-    m = max(1, int(math.floor((hi - lo) * per_decade + 1e-9)) + 1)
-    rhos = 10.0 ** np.linspace(lo, lo + (m - 1) / per_decade, m)
-    K = np.empty((n, m))
-    s = np.empty(m)
-    to_si = dt ** -np.arange(n, dtype=float)
-    for i, rho in enumerate(rhos):
-        k, s[i] = steady_state(n, rho)
-        K[:, i] = k * to_si
-    return K, s, rhos
-
-
-@functools.cache
-def _least_squares_gains(n):
-    """Growing-memory least-squares gains (q = 0, diffuse prior) of order n, per-sample
-    coordinates, shape (_MAX_START, n); read-only (shared)."""
-    g = diffuse_gains(n, 0.0, np.zeros(n), max_rows=_MAX_START)
-    g.flags.writeable = False
-    return g
-
-
-@dataclass(frozen=True)
-class _Tables:
-    """The data-independent part of the whole bank for one (dt, bank options): built once;
-    arrays read-only (shared by every instance)."""
-
-    m4: int
-    m5: int
-    rhos4: np.ndarray
-    rhos5: np.ndarray
-    K4: np.ndarray        # (4, m4) steady gains [SI]
-    K5: np.ndarray        # (5, m5)
-    s_all: np.ndarray     # (m4 + m5,) innovation variance / r
-    sw: np.ndarray        # (m4 + m5,) sample at which each filter takes its steady gain
-    T4: np.ndarray        # (nt, 4) start-up gains [SI]
-    T5: np.ndarray        # (nt, 5)
-
-    def body(self, members=None):
-        """Kernel params after the head (K4, K5, s, log s, sw, T4, T5) for the filters
-        ``members`` (indices, order 4 first; None: all), and the start-up table length."""
-        if members is None:
-            k4, k5, s, sw = self.K4, self.K5, self.s_all, self.sw
-        else:
-            idx = np.asarray(members, dtype=int)
-            k4 = self.K4[:, idx[idx < self.m4]]
-            k5 = self.K5[:, idx[idx >= self.m4] - self.m4]
-            s, sw = self.s_all[idx], self.sw[idx]
-        nt = int(sw.max()) + 1 if sw.size else 1
-        return np.concatenate([k4.ravel(), k5.ravel(), s, np.log(s), sw,
-                               self.T4[:nt].ravel(), self.T5[:nt].ravel()]), nt
-
-
-@functools.lru_cache(maxsize=64)
-def _tables(dt, bandwidth_min, bandwidth_max, per_decade, orders):
-    """Gains, innovation ratios and start-up tables of the bank at period dt [s] (cached:
-    the steady gains cost one Riccati solve per filter, 45 by default)."""
-    banks = {n: _bank(n, dt, bandwidth_min, bandwidth_max, per_decade) if n in orders else
-             (np.empty((n, 0)), np.empty(0), np.empty(0)) for n in (4, 5)}
-    (K4, s4, r4), (K5, s5, r5) = banks[4], banks[5]
-    s_all = np.concatenate([s4, s5])
-    # start-up: the growing-memory least-squares gains (q = 0, diffuse prior) of each
-    # order until they fall below the filter's steady gain
-    ls = {n: _least_squares_gains(n) * dt ** -np.arange(n, dtype=float) for n in (4, 5)}
-    sw = []
-    for n, K in ((4, K4), (5, K5)):
-        for i in range(K.shape[1]):
-            below = np.nonzero(ls[n][:, 0] <= K[0, i])[0]
-            sw.append(float(below[0]) if below.size else float(_MAX_START))
-    sw = np.array(sw)
-    nt = int(sw.max()) + 1 if sw.size else 1
-    t = _Tables(K4.shape[1], K5.shape[1], r4, r5, K4, K5, s_all, sw, ls[4][:nt].copy(),
-                ls[5][:nt].copy())
-    for name in ("rhos4", "rhos5", "K4", "K5", "s_all", "sw", "T4", "T5"):
-        getattr(t, name).flags.writeable = False
-    return t
 
 
 @register_method("auto", max_order=2, loop_kind=auto_step, options=tuple(

@@ -115,6 +115,35 @@ def _mismatch_chatter(mm: dict, m: dict, factor: float = 10.0) -> str:
             + ", a limit cycle.")
 
 
+def _auto_paragraph(studies: dict) -> str:
+    """What ``auto`` does in the loop, from the linear analysis and the gains table."""
+    al, g = studies["auto_loop"], studies["gains"]
+    parts = []
+    for name, d in al.items():
+        row = g.get(f"{name}, auto")
+        err = (f": mean abs error {_fmt_len(row['mean_abs_error_m'])}, max "
+               f"{_fmt_len(row['max_abs_error_m'])}" if row else "")
+        parts.append(f"{name}: {d['n_kept']} of {d['n_bank']} filters kept (largest pole "
+                     f"modulus over the bank {d['radius_max']:.4f} per tick){err}")
+    return (
+        "`auto` in the loop. Each filter of its bank, alone inside the loop linearised at "
+        "rest (`error_sensitivity(..., differentiator=AutoKalman(dt).bank_filter(i))`, at the "
+        "sine's lowest, middle and highest positions), either keeps every pole inside the "
+        "unit circle or not; `simulate` keeps only the filters that do ("
+        + "; ".join(parts)
+        + "). With eq. (16) and its default gains every filter between about 0.8 and 40 Hz "
+        "destabilises the loop: the bank's likelihood then favours the filter that explains "
+        "the loop's own oscillation best, so without this restriction (measured over seeds "
+        "0-49) 6 sine runs locked onto the fastest order-5 filter and oscillated at 22-28 mm "
+        "and 13 quintic runs exceeded 1 mm (up to 7.4 mm); with it, no run exceeds 0.27 mm "
+        "over the whole run (tests/simulation/test_auto_in_loop.py). The report called this "
+        "a loop oscillation: it was one, set off by the estimator the bank chose. An "
+        "older `auto` also produced estimates of 1e6-1e8 m/s on steps (its outlier guard and "
+        "re-initialisation fed open-loop predictions back into the bank); that is fixed in "
+        "the bank, and `simulate` flags any estimate beyond twice the bench's physical "
+        "velocity or acceleration (`metrics['estimator_fault']`).")
+
+
 def discussion(m: dict, quick: bool = False, pred: float | None = None,
                studies: dict | None = None, w_c: float | None = None,
                zeta_h: float | None = None, sens: dict | None = None) -> str:
@@ -199,6 +228,8 @@ def discussion(m: dict, quick: bool = False, pred: float | None = None,
                 "why the default is the lower set (with the true states: "
                 f"{_fmt_len(df_ex['mean_abs_error_m'])}, "
                 f"{df_ex['u_total_variation_per_s']:.1f} 1/s).")
+        if "auto_loop" in studies:
+            out.append(_auto_paragraph(studies))
         mm = studies["mismatch"]
         worst = {c: max((mm[k]["max_abs_error_m"] for k in mm if k.startswith(c + ",")),
                         default=None)

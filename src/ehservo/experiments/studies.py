@@ -69,10 +69,37 @@ def run_studies(plant, seed: int = 0, quick: bool = False, n_seeds: int = 5) -> 
             row["quintic static_error_m"] = simulate(
                 tr["quintic"], law, diff, seed=seed, plant_params=plant).metrics["static_error_m"]
             out["gains"][f"{name}, {diff}"] = row
+    out["auto_loop"] = auto_loop_study(plant, tr, laws)
     for case, ov in MISMATCH_CASES.items():
         model = replace(design, **ov(plant))
         for ctrl in LAWS:
             out["mismatch"][f"{ctrl}, {case}"] = _row(simulate(
                 tr["sine"], ctrl, "ard", seed=seed, plant_params=plant,
                 model_params=model).metrics)
+    return out
+
+
+def auto_loop_study(plant, tr, laws) -> dict:
+    """Which filters of the ``auto`` bank each gain set tolerates (issue 20).
+
+    Each filter alone inside the loop linearised at rest at the sine's lowest, middle and
+    highest positions (:func:`ehservo.analysis.loop_safe_members`), the filters
+    :func:`ehservo.simulate` then keeps for ``"auto"``, and the largest pole modulus over the
+    bank; per law name of ``laws``: ``n_kept``, ``n_bank``, ``radius_max``,
+    ``radius_kept_max`` (dimensionless, per tick).
+    """
+    import numpy as np
+
+    from ..analysis import loop_safe_members
+    from ..differentiators import AutoKalman
+
+    bank = AutoKalman(1e-3)
+    y = tr["sine"].evaluate(np.linspace(0.0, tr["sine"].t_end, 2001))[0]
+    y0s = sorted({float(y.min()), 0.5 * float(y.min() + y.max()), float(y.max())})
+    out = {}
+    for name, law in laws.items():
+        kept, radii = loop_safe_members(law, bank, y0s, params=plant)
+        out[name] = {"n_kept": len(kept), "n_bank": bank.bank_size,
+                     "radius_max": float(radii.max()),
+                     "radius_kept_max": float(radii[list(kept)].max()) if kept else None}
     return out
