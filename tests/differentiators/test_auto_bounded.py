@@ -76,7 +76,9 @@ def piecewise(draw):
         kind = draw(st.sampled_from(["hold", "step", "ramp", "sine", "spike", "clip"]))
         n = draw(st.integers(50, 600))
         tt = np.arange(n) * DT
-        amp = scale * draw(st.floats(-1.0, 1.0))
+        # magnitudes within 2 decades of the scale: the bank refuses variations below
+        # 1e-130 (its documented range), which a float in [-1, 1] can reach
+        amp = scale * draw(st.sampled_from([-1.0, 1.0])) * draw(st.floats(0.01, 1.0))
         if kind == "hold":
             seg = np.full(n, level)
         elif kind == "step":

@@ -189,16 +189,16 @@ def test_linear_law_error_matches_its_transfer_function():
 def test_kalman_differentiators_in_the_compiled_loop(name):
     """The compiled loop runs the Kalman kernels: the recorded estimates are the
     differentiator's own run() on the recorded measured position. Plumbing only: how well
-    the loop tracks with these estimates is a study (report.md); with the default
-    backstepping gains ``auto`` can excite the loop (measured: seed 0, sine, 39 mm max
-    error against 0.19 mm with the ARD), with the high gains and desired compensation it
-    matches or beats the ARD."""
+    the loop tracks with these estimates is a study (report.md). ``"auto"`` by name runs
+    the bank restricted to the filters the loop tolerates (ehservo.simulation.loop_safe):
+    the offline check uses the same members."""
     from ehservo.differentiators import AutoKalman, KalmanDifferentiator
 
     opts = {"q": 1e2, "r": 3.5e-11} if name == "kalman" else {}
     tr = TRAJ["sine"]
     r = simulate(tr, "backstepping", name, seed=3, differentiator_options=opts)
-    d = AutoKalman(1e-3) if name == "auto" else KalmanDifferentiator(1e-3, **opts)
+    d = (AutoKalman(1e-3, members=(0, 1, 2, 3, 19, 20, 21, 22, 23)) if name == "auto"
+         else KalmanDifferentiator(1e-3, **opts))
     z = d.run(r.y_meas)
     np.testing.assert_array_equal(z[:, 1], r.v_hat)
     np.testing.assert_array_equal(z[:, 2], r.a_hat)

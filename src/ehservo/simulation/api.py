@@ -45,6 +45,12 @@ def _info_of(d):
                      "has no compiled closed-loop kernel")
 
 
+def _is_auto(d) -> bool:
+    from ..differentiators import AutoKalman
+
+    return isinstance(d, AutoKalman)
+
+
 def _make_differentiator(spec, dt, options):
     """(differentiator object, loop code) from a name, ``"exact"`` or an object."""
     if isinstance(spec, str) and spec == "exact":
@@ -181,7 +187,7 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     if ref.shape != (n, 4) or not np.all(np.isfinite(ref)):
         raise ValueError("trajectory.evaluate(t) must return 4 finite arrays (y, v, a, jerk)")
     auto_note = None
-    if isinstance(differentiator, str) and get_method(differentiator).name == "auto":
+    if isinstance(differentiator, str) and _is_auto(diff):
         from .loop_safe import loop_safe_auto
 
         diff, auto_note = loop_safe_auto(diff, ctrl.law, plant, ref[:, 0])
