@@ -145,7 +145,6 @@ def error_sensitivity(controller, y0, controller_options=None, params=None, *, d
         the estimator's states (``d0, d1, ...``) if one is inside. Discrete with ``dt``
         unless ``dt`` is None.
     """
-    control = _control()
     plant = BenchParams() if params is None else params
     g, A, B, names_x, Kx, Kn = _open_loop(controller, y0, controller_options, plant,
                                           dry_friction)
@@ -156,6 +155,7 @@ def error_sensitivity(controller, y0, controller_options=None, params=None, *, d
     if differentiator is not None and dt is None:
         raise ValueError("differentiator= needs the sampled loop (dt > 0): the estimators are "
                          "discrete-time")
+    control = _control()
     if dt is None:
         return control.ss(A + B @ Kx[None, :], B @ Kn, C, np.zeros((1, 3)), **names)
     Phi, Gam = _zoh(A, B, dt)
@@ -169,11 +169,19 @@ def error_sensitivity(controller, y0, controller_options=None, params=None, *, d
 
 
 def _zoh(A, B, dt):
+    """Zero-order-hold discretisation (Phi, Gam) over dt [s]: the exponential of the block
+    matrix [[A, B], [0, 0]] dt, as scipy.signal.cont2discrete (python-control's c2d) does,
+    without importing python-control (slow to import; simulate calls this for ``auto``)."""
+    import scipy.linalg
+
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be a positive period [s] or None, got {dt!r}")
-    d = _control().c2d(_control().ss(A, B, np.eye(A.shape[0]), np.zeros((A.shape[0], 1))),
-                       dt, method="zoh")
-    return np.asarray(d.A), np.asarray(d.B)
+    n, m = A.shape[0], B.shape[1]
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A
+    M[:n, n:] = B
+    E = scipy.linalg.expm(M * dt)
+    return E[:n, :n], E[:n, n:]
 
 
 def loop_safe_members(controller, auto, y0s, controller_options=None, params=None):

@@ -21,6 +21,27 @@ import numpy as np
 __all__ = ["loop_safe_auto"]
 
 
+#: (law, plant, dt, bank options, positions) -> (members, radii): a sweep of many runs of
+#: one law pays the analysis (~0.2 s) once
+_CACHE: dict = {}
+
+
+def _law_key(law):
+    """A hashable description of the law from every attribute, or None (then no cache)
+    when one is not a plain number, string, tuple or parameter set."""
+    from ..plant import BenchParams
+
+    items = []
+    for k, v in sorted(vars(law).items()):
+        if isinstance(v, bool | int | float | str | BenchParams | type(None)):
+            items.append((k, v))
+        elif isinstance(v, tuple) and all(isinstance(e, bool | int | float | str) for e in v):
+            items.append((k, v))
+        else:
+            return None
+    return (type(law).__module__, type(law).__qualname__, tuple(items))
+
+
 def loop_safe_auto(diff, law, plant, y_ref):
     """The bank of ``diff`` restricted to the filters the linearised loop tolerates.
 
@@ -46,7 +67,17 @@ def loop_safe_auto(diff, law, plant, y_ref):
 
     lo, hi = float(np.min(y_ref)), float(np.max(y_ref))
     y0s = sorted({lo, 0.5 * (lo + hi), hi})
-    members, radii = loop_safe_members(law, diff, y0s, params=plant)
+    key = _law_key(law)
+    if key is not None:
+        key = (key, plant, diff.dt, diff.params, tuple(y0s))
+    if key is not None and key in _CACHE:
+        members, radii = _CACHE[key]
+    else:
+        members, radii = loop_safe_members(law, diff, y0s, params=plant)
+        if key is not None:
+            if len(_CACHE) >= 256:
+                _CACHE.pop(next(iter(_CACHE)))
+            _CACHE[key] = (members, radii)
     full = diff.bank_size
     if len(members) == full:
         return diff, f"all {full} filters keep the linearised loop stable"
