@@ -251,6 +251,10 @@ class AutoKalman(Differentiator):
         self._params = np.concatenate([head, body])
         super().__init__(dt_)
 
+    def _layout_options(self) -> tuple:
+        """A restricted bank's states belong to that bank only (same size, other filters)."""
+        return () if self.members is None else (("members", self.members),)
+
     def _check_range(self, x: np.ndarray, name: str) -> None:
         """Refuse samples outside the range where the bank stays scale-equivariant (the
         same bounds as the ARD's: it squares innovations and third differences)."""
