@@ -102,7 +102,7 @@ def piecewise(draw):
     return np.concatenate(parts)
 
 
-@settings(max_examples=40, deadline=None, derandomize=True, phases=_NO_SHRINK,
+@settings(max_examples=200, deadline=None, derandomize=True, phases=_NO_SHRINK,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(x=piecewise())
 def test_bounded_on_random_piecewise_signals(x):
@@ -112,7 +112,7 @@ def test_bounded_on_random_piecewise_signals(x):
         assert np.abs(z[:, 1]).max() <= _bound(x, ARD(DT).run(x))
 
 
-@settings(max_examples=25, deadline=None, derandomize=True, phases=_NO_SHRINK)
+@settings(max_examples=60, deadline=None, derandomize=True, phases=_NO_SHRINK)
 @given(h=st.floats(-3.0, 0.0), sign=st.sampled_from([-1.0, 1.0]),
        noise_exp=st.floats(-6.0, -4.0), ts=st.floats(0.3, 2.0),
        before=st.sampled_from(["hold", "sine"]), seed=st.integers(0, 2**16))
