@@ -46,7 +46,7 @@ def test_step_is_bounded_and_recovers(h, ts, noisy):
     """The issue's step cases (before the fix: 4.1e7 m/s for 1 mm with noise, 347 m/s for a
     noise-free 0.1 mm step at 1 s). Measured after it, noisy: peak 0.05-1.8 m/s (bound
     0.6-50 m/s), back within the steady error in 16-97 ms (the bank's fastest order-4 filter
-    alone needs 16-59 ms, the ARD 12-412 ms); noise-free: peak 0.003-0.27 h / dt, at rounding
+    alone needs 16-59 ms, the ARD 12-412 ms); noise-free: peak 0.003-0.027 h / dt, at rounding
     level (< 1e-9 h / dt) 0.5 s after the step."""
     rng = np.random.default_rng(int(1e4 * h) + int(10 * ts))
     noise = rng.uniform(-1e-5, 1e-5, T.size) if noisy else np.zeros(T.size)
