@@ -72,7 +72,8 @@ m/s). Now every filter is a steady-state Kalman filter that predicts open loop f
 sample, and the output is a convex blend of the filters' estimates. Tested with hypothesis
 over random piecewise signals (steps, ramps, sines, spikes, plateaus at a limit, noise
 switching): peak |v_hat| never above max(1.5 x the ARD's, 5 ptp(x) / dt); after a noisy step
-back within the fastest filter's steady error in 16-106 ms (the issue asked 50 ms: the
+back within the fastest filter's steady error in 16-97 ms for the issue's steps (0.1-10 mm in
++-10 um), median 80 ms and up to 160 ms for 1000 noise bounds (the issue asked 50 ms: the
 bank's fastest order-4 filter alone needs 59 ms for a step of 1000 noise bounds);
 tests/differentiators/test_auto_bounded.py.
 
