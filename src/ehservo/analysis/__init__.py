@@ -7,8 +7,9 @@ from .sensitivity import (
     error_sensitivity,
     estimate_errors,
     law_gains,
+    loop_safe_members,
     predict_error,
 )
 
-__all__ = ["SENSITIVITY_INPUTS", "error_sensitivity", "estimate_errors", "law_gains", "margins",
-           "margins_table", "predict_error"]
+__all__ = ["SENSITIVITY_INPUTS", "error_sensitivity", "estimate_errors", "law_gains",
+           "loop_safe_members", "margins", "margins_table", "predict_error"]

@@ -36,31 +36,63 @@ quantisation, RMS over t > 1 s; "ratios" = auto / oracle Kalman, worst over the 
    With the earlier gaps 3 / 1 of item 4 and tau_r = 0.5 s, tau_ll = 0.3 s gave ratios
    1.27 / 1.60 (the choice hops between neighbours), 0.5 s 1.17 / 1.33, 1 s 1.09 / 1.17.
 4. Re-initialisation: a filter whose score trails the best by more than ``reset_gap`` = 0.3
-   takes the best filter's state and a score ``reset_to`` = 0.1 below it. Without it, a
-   slow filter spent seconds converging from the start, and the scores could not turn round
-   after a regime change (overtaking from a gap G at a per-sample advantage D takes
-   tau_ll ln((G + D) / D)): with gaps 3 / 1 (tau_ll = 1 s, tau_r = 0.5 s) the
-   noise-switch case measured 1.74 / 2.69, with 0.3 / 0.1 1.47 / 2.64, and with tau_r
-   = 0.2 s as well 1.17 / 1.30 (two filters per decade; 1.19 / 1.35 with the default one).
+   takes the best filter's state and a score ``reset_to`` = 0.1 below it, only at a sample
+   the best filter took (its innovation within the guard, item 6): a state that has been
+   predicting open loop is never copied. Without re-initialisation, a slow filter spent
+   seconds converging from the start, and the scores could not turn round after a regime
+   change (overtaking from a gap G at a per-sample advantage D takes tau_ll ln((G + D) /
+   D)): with gaps 3 / 1 (tau_ll = 1 s, tau_r = 0.5 s) the noise-switch case measured
+   1.74 / 2.69, with 0.3 / 0.1 1.47 / 2.64, and with tau_r = 0.2 s as well 1.17 / 1.30 (two
+   filters per decade; 1.19 / 1.35 with the default one).
 5. Start-up: each filter uses the growing-memory least-squares gains of its order (the
    q = 0 diffuse start, data-independent, one table per order) until they fall below its
    steady gain, then its steady gain. Starting on steady gains gave ratios up to 9.7 / 96
    (100 mm @ 0.1 Hz: the slow filters had not converged by t = 1 s).
 6. Outlier guard: a sample whose normalised innovation exceeds ``guard_sigmas``^2 = 25 is
-   not used by that filter (prediction only, clipped score) for at most ``guard_run`` = 3
-   consecutive samples; the filter then takes every sample until its innovation is back
-   below the threshold (letting it reject 3 of every 4 samples made lagging filters
-   diverge). A 1 mm single-sample glitch then changes no estimate by more than its steady
-   RMS error (0 ms to recover, tested); the tuned Kalman filter needs 260 ms, the ARD
-   170 ms.
+   not used by that filter (prediction only) for at most ``guard_run`` = 3 consecutive
+   samples; the filter then takes every sample until its innovation is back below the
+   threshold (letting it reject 3 of every 4 samples made lagging filters diverge). The
+   score of a rejected sample is that of its real innovation (capped at 4 guard_sigmas^2,
+   as every term), so rejecting never scores better than taking the sample. A 1 mm
+   single-sample glitch then changes no estimate by more than its steady RMS error (0 ms to
+   recover, tested); the tuned Kalman filter needs 260 ms, the ARD 170 ms.
 7. No scores during the first ``warmup`` = 50 ms (r is then a plain mean of its first
    terms); the fastest order-4 filter is output meanwhile.
 
-Known limit (measured, report.md study): in the closed loop with the default backstepping
-gains (50, 700, 700), ``auto`` selects its fastest filters on the loop's own high-frequency
-motion and the loop oscillates (sine, seed 0: 17 mm mean error against 68 um with the ARD);
-with the high gains (30, 1000, 1000) it beats the ARD (25 um against 33 um), with desired
-compensation it equals it (4.5 um).
+Bounded by construction (issue 20). Before items 4 and 6 took their present form, a
+rejected sample was scored guard_sigmas^2 (25) while a taken large innovation scored up to
+100, so the best filter was usually one that was rejecting, i.e. extrapolating open loop;
+re-initialisation copied that state into every trailing filter and reset their rejection
+counters, so the bank as a whole rejected about 92 % of the samples for ever (measured on the
+issue's 1 mm step in +-10 um noise: every filter had a rejection run going on 90-92 % of the
+samples after t = 1 s) and extrapolated polynomials: 1.3e8 m/s. Either change alone removes
+it (score alone: 0.23 m/s; re-initialisation alone: 1.7 m/s); with both, 0.23 m/s (ARD: 0.21
+m/s). Now every filter is a steady-state Kalman filter that predicts open loop for at most
+``guard_run`` samples in a row, re-initialisation copies only a state that took the current
+sample, and the output is a convex blend of the filters' estimates. Tested with hypothesis
+over random piecewise signals (steps, ramps, sines, spikes, plateaus at a limit, noise
+switching): peak |v_hat| never above max(1.5 x the ARD's, 5 ptp(x) / dt); after a noisy step
+back within the fastest filter's steady error in 16-97 ms for the issue's steps (0.1-10 mm in
++-10 um), median 80 ms and up to 160 ms for 1000 noise bounds (the issue asked 50 ms: the
+bank's fastest order-4 filter alone needs 59 ms for a step of 1000 noise bounds);
+tests/differentiators/test_auto_bounded.py.
+
+Built once: the bank's gains and start-up tables depend only on (dt, bandwidth_min,
+bandwidth_max, per_decade, orders) and are cached (``_tables``); a later ``AutoKalman`` (or
+``differentiate(..., method="auto")``) at the same dt costs about 1 ms instead of 0.6 s
+(benchmarks/bench_auto.py).
+
+In the closed loop (measured, tests/simulation/test_auto_in_loop.py, report.md): each filter
+alone inside the loop linearised at rest (:func:`ehservo.analysis.error_sensitivity` with
+``differentiator=``) shows that eq. (16) with its default gains (50, 700, 700) is unstable
+with every filter from 0.8 to 40 Hz (largest pole modulus up to 1.028 per tick); the bank's
+likelihood then favours the filter that explains the loop's own oscillation, and on 6 of 50
+seeds of the sine the bank locked onto the fastest order-5 filter and oscillated at 22-28 mm.
+:func:`ehservo.simulate` given ``"auto"`` by name therefore keeps only the filters with which
+the linearised loop is stable (``members``; 9 of 45 for eq. (16), all 45 for desired
+compensation and the linear law): eq. (16) + auto then stays within 0.27 mm over every whole
+run of seeds 0-49 on the sine and the quintic (31-32 um mean error on the sine, against 68 um
+with the ARD); desired compensation is unchanged (4.5 um).
 """
 
 from __future__ import annotations
@@ -70,6 +102,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ._auto_bank import _MAX_START, _tables  # noqa: F401 (_MAX_START: the table length)
 from ._base import Differentiator, _check_finite_output, check_positive, check_signal
 from ._kalman_kernels import (
     P_HEAD,
@@ -80,11 +113,7 @@ from ._kalman_kernels import (
     auto_step,
 )
 from .ard import SPREAD_MIN, X_MAX
-from .kalman import diffuse_gains, steady_state
 from .registry import register_method
-
-#: longest start-up table [samples]
-_MAX_START = 20_000
 
 __all__ = ["AutoKalman", "AutoKalmanParams"]
 
@@ -150,26 +179,6 @@ class AutoKalmanParams:
             raise ValueError(f"guard_run must be an integer >= 0, got {self.guard_run!r}")
 
 
-def _bank(n, dt, p):
-    """Steady gains (SI, shape (n, M)) and innovation ratios s (M,) of one order's filters."""
-    # a filter faster than a tenth of the sampling rate is only a noise amplifier
-    f_hi = min(p.bandwidth_max, 0.1 / dt)
-    if f_hi <= p.bandwidth_min:
-        raise ValueError(f"bandwidth_min ({p.bandwidth_min:g} Hz) must be below "
-                         f"min(bandwidth_max, 0.1 / dt) = {f_hi:g} Hz at dt = {dt:g} s")
-    lo = 2 * n * math.log10(2 * math.pi * dt * p.bandwidth_min)
-    hi = 2 * n * math.log10(2 * math.pi * dt * f_hi)
-    m = max(1, int(math.floor((hi - lo) * p.per_decade + 1e-9)) + 1)
-    rhos = 10.0 ** np.linspace(lo, lo + (m - 1) / p.per_decade, m)
-    K = np.empty((n, m))
-    s = np.empty(m)
-    to_si = dt ** -np.arange(n, dtype=float)
-    for i, rho in enumerate(rhos):
-        k, s[i] = steady_state(n, rho)
-        K[:, i] = k * to_si
-    return K, s, rhos
-
-
 @register_method("auto", max_order=2, loop_kind=auto_step, options=tuple(
     AutoKalmanParams.__dataclass_fields__), summary="self-tuning bank of Kalman filters "
     "(needs nothing)")
@@ -182,6 +191,10 @@ class AutoKalman(Differentiator):
         Sampling period [s].
     params : AutoKalmanParams, optional
         Settings (module docstring); the defaults need no knowledge of the signal or noise.
+    members : sequence of int, optional
+        Keep only these filters of the bank (indices, order 4 first, each order slow to
+        fast; default all). :func:`ehservo.simulate` keeps the filters with which the
+        linearised loop is stable (:func:`ehservo.analysis.loop_safe_members`).
     **overrides
         Fields of :class:`AutoKalmanParams` to change.
     """
@@ -190,7 +203,8 @@ class AutoKalman(Differentiator):
     _step_kernel = staticmethod(auto_step)
     _run_kernel = staticmethod(auto_run)
 
-    def __init__(self, dt: float, params: AutoKalmanParams | None = None, **overrides):
+    def __init__(self, dt: float, params: AutoKalmanParams | None = None, *,
+                 members=None, **overrides):
         base = params if params is not None else AutoKalmanParams()
         if overrides:
             unknown = set(overrides) - set(asdict(base))
@@ -202,37 +216,45 @@ class AutoKalman(Differentiator):
         dt_ = float(dt) if isinstance(dt, int | float) else dt
         from ._base import check_dt
         dt_ = check_dt(dt_)
-        banks = {n: _bank(n, dt_, base) if n in base.orders else
-                 (np.empty((n, 0)), np.empty(0), np.empty(0)) for n in (4, 5)}
-        (K4, s4, r4), (K5, s5, r5) = banks[4], banks[5]
-        self.rhos = {4: r4, 5: r5}
-        self.m4, self.m5 = K4.shape[1], K5.shape[1]
-        m = self.m4 + self.m5
-        self._state_size = S_HEAD + 4 * self.m4 + 5 * self.m5 + 2 * m
-        s_all = np.concatenate([s4, s5])
+        tables = _tables(dt_, base.bandwidth_min, base.bandwidth_max, base.per_decade,
+                         tuple(base.orders))
         for name, tau in (("tau_ll", base.tau_ll), ("tau_r", base.tau_r)):
             if tau <= dt_:
                 raise ValueError(f"{name} ({tau:g} s) must exceed dt = {dt_:g} s")
-        # start-up: the growing-memory least-squares gains (q = 0, diffuse prior) of each
-        # order until they fall below the filter's steady gain
-        ls = {n: diffuse_gains(n, 0.0, np.zeros(n), max_rows=_MAX_START)
-              * dt_ ** -np.arange(n, dtype=float) for n in (4, 5)}
-        sw = []
-        for n, K in ((4, K4), (5, K5)):
-            for i in range(K.shape[1]):
-                below = np.nonzero(ls[n][:, 0] <= K[0, i])[0]
-                sw.append(float(below[0]) if below.size else float(_MAX_START))
-        sw = np.array(sw)
-        nt = int(sw.max()) + 1 if sw.size else 1
+        full = tables.m4 + tables.m5
+        if members is not None:
+            try:
+                members = tuple(sorted({int(i) for i in members}))
+            except (TypeError, ValueError):
+                raise ValueError(f"members must be filter indices (integers), got "
+                                 f"{members!r}") from None
+            if not members or members[0] < 0 or members[-1] >= full:
+                raise ValueError(f"members must be a non-empty set of indices in "
+                                 f"0..{full - 1} (the bank of {full} filters), got {members!r}")
+            if len(members) == full:
+                members = None
+        #: indices (in the whole bank, order 4 first) of the filters kept; None: all
+        self.members = members
+        body, nt = tables.body(members)
+        keep = np.arange(full) if members is None else np.asarray(members)
+        self.rhos = {4: tables.rhos4[keep[keep < tables.m4]],
+                     5: tables.rhos5[keep[keep >= tables.m4] - tables.m4]}
+        self.m4, self.m5 = len(self.rhos[4]), len(self.rhos[5])
+        m = self.m4 + self.m5
+        self._state_size = S_HEAD + 4 * self.m4 + 5 * self.m5 + 2 * m
         head = np.zeros(P_HEAD)
         head[:] = [self.m4, self.m5, dt_, math.exp(-dt_ / base.tau_ll),
                    1.0 - math.exp(-dt_ / base.tau_r), base.guard_sigmas**2,
                    float(base.guard_run), math.ceil(base.warmup / dt_), base.reset_gap,
                    base.reset_to, nt,
                    base.blend * 0.5 / (1.0 - math.exp(-dt_ / base.tau_ll))]
-        self._params = np.concatenate([head, K4.ravel(), K5.ravel(), s_all, np.log(s_all), sw,
-                                       ls[4][:nt].ravel(), ls[5][:nt].ravel()])
+        # a fresh (writable) array per instance; the tables themselves stay read-only
+        self._params = np.concatenate([head, body])
         super().__init__(dt_)
+
+    def _layout_options(self) -> tuple:
+        """A restricted bank's states belong to that bank only (same size, other filters)."""
+        return () if self.members is None else (("members", self.members),)
 
     def _check_range(self, x: np.ndarray, name: str) -> None:
         """Refuse samples outside the range where the bank stays scale-equivariant (the
@@ -325,6 +347,53 @@ class AutoKalman(Differentiator):
         n, i = (4, b) if b < self.m4 else (5, b - self.m4)
         return n, float(self.rhos[n][i] / self.dt ** (2 * n - 1))
 
+    @property
+    def bank_size(self) -> int:
+        """Number of filters of the bank (order 4 first, then order 5, each slow to fast)."""
+        return self.m4 + self.m5
+
+    def bank_filter(self, index: int):
+        """Filter ``index`` of the bank alone, as a linear Kalman differentiator.
+
+        Its steady-state gain equals the bank member's (the gain depends on q / r only);
+        for the linear analysis (:func:`ehservo.analysis.error_sensitivity`) and studies.
+
+        Parameters
+        ----------
+        index : int
+            0 .. ``bank_size - 1``; the numbering of :meth:`selected` (order 4 first).
+
+        Returns
+        -------
+        KalmanDifferentiator
+            Of the member's order, q / r [1/s^(2n-1)] (r = 1 in the signal's unit squared),
+            returning f, f', f''.
+        """
+        from .kalman import KalmanDifferentiator
+
+        m = self.m4 + self.m5
+        if isinstance(index, bool) or not isinstance(index, int | np.integer) or not (
+                -m <= index < m):
+            raise ValueError(f"index must be an integer in 0..{m - 1}, got {index!r}")
+        i = int(index) % m
+        n, j = (4, i) if i < self.m4 else (5, i - self.m4)
+        rho = float(self.rhos[n][j])
+        return KalmanDifferentiator(self.dt, n, q=rho / self.dt ** (2 * n - 1), r=1.0,
+                                    derivatives=2)
+
+    def bank_gain(self, index: int) -> tuple[int, np.ndarray]:
+        """Model order and steady gain [SI: 1, 1/s, 1/s^2, ...] of filter ``index`` (the
+        numbering of :meth:`bank_filter`), read from the kernel's parameters (no solve)."""
+        m = self.m4 + self.m5
+        i = int(index)
+        if not 0 <= i < m:
+            raise ValueError(f"index must be in 0..{m - 1}, got {index!r}")
+        o = P_HEAD
+        if i < self.m4:
+            return 4, self._params[o:o + 4 * self.m4].reshape(4, self.m4)[:, i].copy()
+        o += 4 * self.m4
+        return 5, self._params[o:o + 5 * self.m5].reshape(5, self.m5)[:, i - self.m4].copy()
+
     def noise_variance(self, state: np.ndarray | None = None) -> float:
         """Current estimate of the measurement-noise variance r [U^2].
 
@@ -342,4 +411,5 @@ class AutoKalman(Differentiator):
         return float(st[S_R])
 
     def __repr__(self) -> str:
-        return f"AutoKalman(dt={self.dt!r}, filters={self.m4 + self.m5})"
+        kept = "" if self.members is None else f", members={self.members!r}"
+        return f"AutoKalman(dt={self.dt!r}, filters={self.m4 + self.m5}{kept})"

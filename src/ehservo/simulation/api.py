@@ -24,6 +24,7 @@ from ..plant.integrate import DEFAULT_SUBSTEPS
 from . import controllers as _ctrl
 from ._kernels import DIFF_EXACT, LOOP_DIFF_KERNELS, REC_COLUMNS
 from ._kernels import closed_loop as _closed_loop_kernel
+from .faults import estimator_fault
 from .health import health_metrics
 from .metrics import compute_metrics
 from .result import SimulationResult
@@ -54,6 +55,12 @@ def _info_of(d):
                 return m
     raise ValueError(f"{type(d).__name__} is not a registered differentiation method and "
                      "has no compiled closed-loop kernel")
+
+
+def _is_auto(d) -> bool:
+    from ..differentiators import AutoKalman
+
+    return isinstance(d, AutoKalman)
 
 
 def _make_differentiator(spec, dt, options):
@@ -164,6 +171,9 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
         ``differentiator_options={"L": ...}``, ``"central"``, eq. (23)), an order-2
         differentiator object with this ``dt``, or ``"exact"``: the plant's true y, v, a fed
         to the controller (an oracle for studies and plumbing tests, not a differentiator).
+        ``"auto"`` by name keeps only the filters of its bank with which the linearised
+        loop is stable (:mod:`ehservo.simulation.loop_safe`; ``config["auto_bank"]`` says
+        how many); an ``AutoKalman`` object is used as given.
     duration : float, optional
         Simulated time [s], > 0 and at most ``ehservo.checks.MAX_DURATION_S`` (3600 s);
         default ``trajectory.t_end``.
@@ -203,7 +213,11 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     Returns
     -------
     SimulationResult
-        The time series at the ticks, the metrics and the run's configuration.
+        The time series at the ticks, the metrics and the run's configuration. An estimate
+        beyond twice the bench's physical velocity or acceleration bound
+        (:mod:`ehservo.simulation.faults`) sets ``metrics["estimator_fault"]``, its time
+        ``metrics["estimator_fault_at_s"]`` and the reason ``estimator_fault`` (a sentence);
+        ``metrics["max_abs_error_whole_m"]`` covers every tick, not only the window.
 
     Raises
     ------
@@ -258,6 +272,11 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     if ref.shape != (n, 4) or not np.all(np.isfinite(ref)):
         raise ValueError("trajectory.evaluate(t) must return 4 finite arrays (y, v, a, jerk)")
     _check_reference(trajectory, ref, plant, dt)
+    auto_note = None
+    if isinstance(differentiator, str) and _is_auto(diff):
+        from .loop_safe import loop_safe_auto
+
+        diff, auto_note = loop_safe_auto(diff, ctrl.law, plant, ref[:, 0])
     x_init = (rest_state(plant, float(ref[0, 0])) if x0 is None
               else check_state_vector("x0", x0, N_STATES))
     sensors = Sensors(plant, seed, sensor_params or SensorParams())
@@ -276,13 +295,19 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
                               cols["v_hat"], cols["a_hat"], stroke=plant.l, t_from=metrics_from,
                               hold_mask=hold, completed=completed)
     metrics.update(health_metrics(t, ref, cols, noise, sensors.adc_array(), plant, completed))
+    fault, fault_reason = estimator_fault(t, cols["v_hat"], cols["a_hat"], plant,
+                                          completed=completed)
+    metrics.update(fault)
     config = {
         "controller": ctrl.describe(), "controller_repr": repr(ctrl.law),
         "differentiator": "exact (oracle)" if dkind == DIFF_EXACT else repr(diff), "dt_s": dt,
         "duration_s": duration, "seed": seed, "n_sub": n_sub, "delay": bool(delay),
         "metrics_from_s": metrics_from, "trajectory": repr(trajectory),
     }
+    if auto_note is not None:
+        config["auto_bank"] = auto_note
     return SimulationResult(t=t, y_ref=ref[:, 0], v_ref=ref[:, 1], a_ref=ref[:, 2],
                             jerk_ref=ref[:, 3], metrics=metrics, config=config,
                             estimates=ctrl.estimates(est),
-                            estimate_units=dict(ctrl.estimate_names()), **cols)
+                            estimate_units=dict(ctrl.estimate_names()),
+                            estimator_fault=fault_reason, **cols)

@@ -60,6 +60,9 @@ class SimulationResult:
         for a law that adapts nothing.
     estimate_units : dict
         name -> unit of each entry of ``estimates``.
+    estimator_fault : str or None
+        Why an estimate was flagged as a fault (its time, value and the physical bound it
+        exceeds; :mod:`ehservo.simulation.faults`), None without a fault.
     """
 
     t: np.ndarray
@@ -83,6 +86,7 @@ class SimulationResult:
     config: dict = field(default_factory=dict)
     estimates: dict = field(default_factory=dict)
     estimate_units: dict = field(default_factory=dict)
+    estimator_fault: str | None = None
 
     _SERIES = ("t", "y_ref", "y", "y_meas", "y_hat", "v_ref", "v", "v_hat", "a_ref", "a",
                "a_hat", "jerk_ref", "p1", "p2", "p1_meas", "p2_meas", "u")
