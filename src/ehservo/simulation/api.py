@@ -294,10 +294,10 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     metrics = compute_metrics(t, cols["y"], ref[:, 0], cols["u"], cols["v"], cols["a"],
                               cols["v_hat"], cols["a_hat"], stroke=plant.l, t_from=metrics_from,
                               hold_mask=hold, completed=completed)
-    metrics.update(health_metrics(t, ref, cols, noise, sensors.adc_array(), plant, completed))
     fault, fault_reason = estimator_fault(t, cols["v_hat"], cols["a_hat"], plant,
                                           completed=completed)
-    metrics.update(fault)
+    metrics.update(fault)  # the keys in METRIC_NAMES' order: the faults, then the health counts
+    metrics.update(health_metrics(t, ref, cols, noise, sensors.adc_array(), plant, completed))
     config = {
         "controller": ctrl.describe(), "controller_repr": repr(ctrl.law),
         "differentiator": "exact (oracle)" if dkind == DIFF_EXACT else repr(diff), "dt_s": dt,
