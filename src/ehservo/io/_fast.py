@@ -106,6 +106,23 @@ def _scan(path: Path, start: int) -> int | None:
     return max(0, tail.count(b"\n") - 1)
 
 
+def _copy_float64(col, dest: np.ndarray) -> int:
+    """Copy a pyarrow float64 array into ``dest`` (NaN for nulls); return its null count.
+
+    Reads the Arrow buffers directly (``to_numpy`` would import pandas: about 45 MB and half
+    a second more for every large file)."""
+    m = len(col)
+    if m == 0:
+        return 0
+    validity, data = col.buffers()[:2]
+    dest[:] = np.frombuffer(data, dtype=np.float64, count=m, offset=col.offset * 8)
+    nulls = col.null_count
+    if nulls:
+        bits = np.unpackbits(np.frombuffer(validity, dtype=np.uint8), bitorder="little")
+        dest[~bits[col.offset:col.offset + m].astype(bool)] = np.nan
+    return nulls
+
+
 def read_numeric_fast(path: Path, header_line: int, header_end: int, n_fields: int,
                       delim: str, idx: dict[str, int]):
     """Read the columns ``idx`` (name -> 0-based field index) as float64 with pyarrow.
@@ -167,8 +184,7 @@ def read_numeric_fast(path: Path, header_line: int, header_end: int, n_fields: i
                 return None
             for j in wanted:
                 col = batch.column(batch.schema.get_field_index(names[j]))
-                nulls += col.null_count
-                arrays[j][pos:pos + m] = col.to_numpy(zero_copy_only=False)
+                nulls += _copy_float64(col, arrays[j][pos:pos + m])
             pos += m
     except MemoryError:  # pyarrow's ArrowMemoryError too: never retry line by line
         raise

@@ -104,7 +104,9 @@ class RawColumns:
 
 class ConsecutiveLines:
     """File line of each data row when they follow one another from line ``first`` (1-based):
-    ``lines[i] == first + i``, without an array of N numbers."""
+    ``lines[i] == first + i``, without an array of N numbers (also the data-row numbers of
+    :attr:`ehservo.io.Signal.rows` when no row was dropped). Indexable like the int array
+    (an int, a slice, an index or boolean array); ``numpy.asarray`` gives that array."""
 
     def __init__(self, first: int, n: int):
         self.first, self.n = int(first), int(n)
@@ -112,9 +114,19 @@ class ConsecutiveLines:
     def __len__(self) -> int:
         return self.n
 
+    @property
+    def shape(self) -> tuple[int]:
+        """``(n,)``, like the array."""
+        return (self.n,)
+
+    def __repr__(self) -> str:
+        return f"ConsecutiveLines(first={self.first}, n={self.n})"
+
     def __getitem__(self, i):
         if isinstance(i, slice):
             return np.arange(self.n)[i] + self.first
+        if isinstance(i, (np.ndarray, list, tuple)):
+            return np.arange(self.first, self.first + self.n)[i]
         i = int(i)
         if not -self.n <= i < self.n:
             raise IndexError(i)

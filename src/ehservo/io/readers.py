@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..checks import check_dt, check_positive
-from ._table import parse_numeric, read_columns, where
+from ._table import ConsecutiveLines, parse_numeric, read_columns, where
 from .errors import SignalFileError
 
 __all__ = ["MISSING_POLICIES", "Signal", "load_signal", "read_signal"]
@@ -32,8 +32,11 @@ class Signal:
         Samples of the column, in the file's unit.
     dt : float
         Sampling period [s]: ``dt`` as given, or the mean step of the time column.
-    rows : numpy.ndarray of int, shape (N,)
-        1-based data-row number of each sample in the file.
+    rows : numpy.ndarray of int or ConsecutiveLines, shape (N,)
+        1-based data-row number of each sample in the file: an array when rows were
+        dropped, else ``ConsecutiveLines(1, N)`` (``rows[k] == k + 1``; indexable like an
+        array, ``numpy.asarray(rows)`` gives the int array), so that a long signal costs
+        no N-element index array.
     path : Path
         The file read.
     column : str
@@ -301,7 +304,7 @@ def load_signal(
         t=t,
         x=x,
         dt=dt_est,
-        rows=(np.arange(1, n + 1) if rows_idx.kept is None else rows_idx.kept + 1),
+        rows=(ConsecutiveLines(1, n) if rows_idx.kept is None else rows_idx.kept + 1),
         path=path,
         column=column,
         time_column=time_column,

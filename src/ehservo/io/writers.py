@@ -199,10 +199,17 @@ def write_delimited(fh, names, data, delim: str = ",") -> None:
     opts = pacsv.WriteOptions(include_header=False, delimiter=delim, quoting_style="none")
     schema = pa.schema([(c, pa.float64()) for c in cols])
 
+    def column(v):  # a float64 Arrow array over v's memory (pa.array would import pandas)
+        v = np.ascontiguousarray(v, dtype=np.float64)
+        return pa.Array.from_buffers(pa.float64(), v.size, [None, pa.py_buffer(v)])
+
+    mem = pa.system_memory_pool()  # malloc: freed blocks go back (mimalloc keeps them)
+
     def block(i):  # one block's text (numpy and pyarrow release the GIL: blocks in parallel)
-        buf = pa.BufferOutputStream()
-        pacsv.write_csv(pa.table([pa.array(round_significant(d[i:i + WRITE_BLOCK]))
-                                  for d in data], schema=schema), buf, write_options=opts)
+        buf = pa.BufferOutputStream(memory_pool=mem)
+        pacsv.write_csv(pa.table([column(round_significant(d[i:i + WRITE_BLOCK]))
+                                  for d in data], schema=schema), buf, write_options=opts,
+                        memory_pool=mem)
         return buf.getvalue()
 
     workers = min(os.cpu_count() or 1, 4)
