@@ -60,7 +60,9 @@ def print_comparison(con, comparison, title):
     tab.add_column(f"∫v residual RMS [{u}]", justify="right")
     rows = [(r.name, r.note, r.metrics, False) for r in c.runs]
     if c.reference is not None:
-        m = judge(c.reference[:, :3], c.x, c.dt, c.reference, c.ref_window, c.max_lag)
+        # its lags are 0 by definition (not shown): only its noise and residual are computed
+        m = judge(c.reference[:, :3], c.x, c.dt, c.reference, c.ref_window, c.max_lag,
+                  lags=False)
         rows.append(("reference", "Savitzky-Golay, zero-phase", m, True))
     for name, note, m, is_ref in rows:
         if m is None:

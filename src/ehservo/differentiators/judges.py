@@ -186,7 +186,7 @@ def lag_match(e: np.ndarray, ref: np.ndarray, max_lag: int, trim: int = 0) -> tu
         value means the lag says little (e.g. an estimate dominated by noise or transients).
         NaN, NaN if a signal is not finite or the reference constant.
     """
-    from scipy.signal import correlate
+    from scipy import fft
 
     if trim:
         e, ref = e[trim:-trim], ref[trim:-trim]
@@ -194,7 +194,11 @@ def lag_match(e: np.ndarray, ref: np.ndarray, max_lag: int, trim: int = 0) -> tu
     if n < 3 or not (np.all(np.isfinite(e)) and np.all(np.isfinite(ref))) or np.ptp(ref) == 0:
         return float("nan"), float("nan")
     r = np.pad(ref, m, mode="edge")  # r[j] = ref[j - m], held beyond the ends
-    c = correlate(r, e, mode="valid", method="fft")  # c[k] = sum e[n] ref[n - l], l = m - k
+    # c[k] = sum_n e[n] r[n + k] = sum e[n] ref[n - l], l = m - k, for k = 0..2m: a circular
+    # correlation of length L >= n + 2m has no wrap-around for these k (half the length of
+    # the full linear correlation that scipy.signal.correlate would transform)
+    size = fft.next_fast_len(r.size, real=True)
+    c = fft.irfft(fft.rfft(r, size) * np.conj(fft.rfft(e, size)), size)[: 2 * m + 1]
     cr = np.concatenate([[0.0], np.cumsum(r * r)])
     k = np.arange(2 * m + 1)
     rr = cr[k + n] - cr[k]
@@ -237,7 +241,8 @@ def integration_residual_rms(x: np.ndarray, v: np.ndarray, dt: float) -> float:
 
 
 def judge(
-    z: np.ndarray, x: np.ndarray, dt: float, ref: np.ndarray, window: int, max_lag: int
+    z: np.ndarray, x: np.ndarray, dt: float, ref: np.ndarray, window: int, max_lag: int,
+    *, lags: bool = True,
 ) -> dict:
     """Judge estimates ``z`` of signal ``x`` without ground truth.
 
@@ -255,6 +260,9 @@ def judge(
         Reference window [samples] (also the high-pass window and the trim at both ends).
     max_lag : int
         Largest lag searched [samples].
+    lags : bool
+        False: skip :func:`lag_match` (``v_lag``, ``v_match``, ``a_lag``, ``a_match`` are
+        None), e.g. for the reference judged against itself (lag 0 by definition).
 
     Returns
     -------
@@ -269,7 +277,8 @@ def judge(
     for j, name in ((1, "v"), (2, "a")):
         if z.shape[1] > j:
             out[f"{name}_noise"] = highpass_rms(z[:, j], window)
-            lag, rho = lag_match(z[:, j], ref[:, j], max_lag, trim=window // 2)
+            lag, rho = (lag_match(z[:, j], ref[:, j], max_lag, trim=window // 2) if lags
+                        else (None, None))
             out[f"{name}_lag"], out[f"{name}_match"] = lag, rho
         else:
             out[f"{name}_noise"] = out[f"{name}_lag"] = out[f"{name}_match"] = None
