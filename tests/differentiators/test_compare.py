@@ -178,3 +178,31 @@ def test_compare_refuses_bad_input():
     with pytest.raises(ValueError, match="no method could run"):
         compare(x, DT, ["super_twisting"], order=2, allow_lower_order=False)
     assert isinstance(compare(x, DT, ["central"]), Comparison)
+
+
+def test_lag_match_correlation_is_the_direct_sum():
+    """The one-FFT correlation gives the lag of a direct sum over every searched lag."""
+    rng = np.random.default_rng(8)
+    ref = np.cumsum(rng.standard_normal(4000))
+    e = np.roll(ref, 3) + 0.1 * rng.standard_normal(ref.size)
+    m = 40
+    r = np.pad(ref, m, mode="edge")
+    c = np.array([np.dot(e, r[k:k + e.size]) for k in range(2 * m + 1)])
+    cr = np.concatenate([[0.0], np.cumsum(r * r)])
+    k = np.arange(2 * m + 1)
+    i = int(np.argmin(cr[k + e.size] - cr[k] - 2.0 * c))
+    lag, rho = judges.lag_match(e, ref, m)
+    assert round(lag) == m - i == 3 and rho > 0.99
+
+
+def test_judge_without_lags():
+    rng = np.random.default_rng(2)
+    t = np.arange(3000) * 1e-3
+    x = np.sin(5 * t) + 1e-4 * rng.standard_normal(t.size)
+    ref = judges.savgol_reference(x, 1e-3, 31)
+    full = judges.judge(ref[:, :3], x, 1e-3, ref, 31, 50)
+    part = judges.judge(ref[:, :3], x, 1e-3, ref, 31, 50, lags=False)
+    for key in ("v_lag", "v_match", "a_lag", "a_match"):
+        assert part[key] is None and full[key] is not None
+    for key in ("v_noise", "a_noise", "residual"):
+        assert part[key] == full[key]

@@ -235,3 +235,64 @@ def test_shared_log_time_column_is_a_sample_index():
     assert sig.x.size == 3000 and sig.dt == pytest.approx(1e-3)
     with pytest.raises(SignalFileError, match=r"'F_Names', row 1 \(line 2\): 'Var_Accel1'"):
         read_signal(SHARED_LOG, "F_Names", dt=1e-3)
+
+
+def test_rows_without_an_index_array(tmp_path):
+    """No row dropped: Signal.rows is ConsecutiveLines (rows[k] == k + 1, no N-element
+    array) and reads like the array; after a drop it is the array of kept rows."""
+    from ehservo.io._table import ConsecutiveLines
+
+    p = tmp_path / "r.csv"
+    p.write_text("t,x\n" + "".join(f"{k * 1e-3:.3f},{k % 5}\n" for k in range(20)))
+    rows = load_signal(p, "x", "t").rows
+    assert isinstance(rows, ConsecutiveLines) and len(rows) == 20 and rows.shape == (20,)
+    want = np.arange(1, 21)
+    assert np.array_equal(np.asarray(rows), want)
+    assert rows[0] == 1 and rows[-1] == 20 and np.array_equal(rows[2:5], want[2:5])
+    assert np.array_equal(rows[np.array([0, 7])], [1, 8])
+    assert np.array_equal(rows[want % 2 == 0], want[want % 2 == 0])
+    assert np.isin(rows, [3, 4]).sum() == 2
+    p.write_text("t,x\n0,\n0.001,1\n0.002,2\n0.003,3\n")
+    sig = load_signal(p, "x", "t", missing="drop")
+    assert isinstance(sig.rows, np.ndarray) and np.array_equal(sig.rows, [2, 3, 4])
+
+
+def test_fast_reader_missing_cells_over_many_batches_match_the_strict_reader(
+        tmp_path, monkeypatch):
+    """Nulls are read from the Arrow validity bitmaps (not to_numpy): over many small parse
+    blocks (batch offsets) the fast path gives the strict reader's numbers and missing cells,
+    and imports no pandas."""
+    from ehservo.io import _fast, _table
+
+    monkeypatch.setattr(_fast, "_BLOCK", 1 << 10)
+    rng = np.random.default_rng(5)
+    n = 3000
+    x = rng.standard_normal(n)
+    miss = rng.random(n) < 0.05
+    cells = ["" if m else ("NaN" if k % 11 == 0 else repr(float(v)))
+             for k, (v, m) in enumerate(zip(x, miss, strict=True))]
+    p = tmp_path / "m.csv"
+    p.write_text("time,pos,note\n" + "".join(f"{k * 1e-3:.3f},{c},z\n"
+                                            for k, c in enumerate(cells)))
+    fast = _table.read_columns(p, ["time", "pos"])
+    assert isinstance(fast.cells["pos"], np.ndarray)  # the fast path was taken
+    strict = _table._read_text_strict(p, ["time", "pos"], None)
+    for name in ("time", "pos"):
+        a, ma = _table.parse_numeric(fast, name)
+        b, mb = _table.parse_numeric(strict, name)
+        assert np.array_equal(ma, mb) and np.array_equal(a[~ma], b[~mb])
+    assert _table.parse_numeric(fast, "pos")[1].sum() == np.sum(miss | (np.arange(n) % 11 == 0))
+
+
+def test_reading_and_writing_csv_import_no_pandas(tmp_path):
+    import subprocess
+
+    p = tmp_path / "a.csv"
+    p.write_text("t,x\n" + "".join(f"{k * 1e-3:.3f},{k % 7}\n" for k in range(50)))
+    code = ("import sys; from ehservo.io import load_signal, write_columns; "
+            f"s = load_signal({str(p)!r}, 'x', 't'); "
+            f"write_columns({str(tmp_path / 'o.csv')!r}, {{'t': s.t, 'x': s.x}}); "
+            "print('pandas' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"

@@ -85,6 +85,29 @@ def _parse_opts(items) -> dict:
     return out
 
 
+#: input files at least this large [bytes] get :func:`_return_freed_memory`
+_LARGE_INPUT = 32 << 20
+#: glibc mallopt parameter number of M_MMAP_THRESHOLD, and the threshold set [bytes]
+_M_MMAP_THRESHOLD, _MMAP_THRESHOLD = -3, 4 << 20
+
+
+def _return_freed_memory() -> None:
+    """glibc only: serve every allocation of 4 MB or more by its own mmap, so that freeing it
+    returns it to the system at once. By default glibc raises that threshold after the first
+    large free (up to 32 MB), after which the 4-32 MB temporaries of a long signal (the
+    summary window, the writer's blocks in each thread's arena) stay in the heap and add
+    about 70 MB to the peak RSS of a 1e7-row file. Elsewhere (musl, macOS) nothing changes."""
+    import ctypes
+    import platform
+
+    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
+        return
+    try:
+        ctypes.CDLL(None).mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD)
+    except (OSError, AttributeError):  # pragma: no cover - a libc without mallopt
+        pass
+
+
 def _derivative_name(j: int) -> str:
     return _NAMES[j] if j < len(_NAMES) else f"derivative {j}"
 
@@ -287,6 +310,8 @@ def diff(
 
             if msg := check_plot_suffix(plot):
                 raise InputError(msg)
+        if input_path.is_file() and input_path.stat().st_size >= _LARGE_INPUT:
+            _return_freed_memory()
         sig = load_signal(
             input_path,
             column,

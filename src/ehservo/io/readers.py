@@ -287,8 +287,10 @@ def load_signal(
             f"{path}: column {column!r} has {n} usable sample(s); at least {min_samples} are needed"
         )
     if t_file is not None:
-        t = t_file if time_scale == 1.0 else t_file * time_scale
+        t = t_file  # our own array: scaled in place (no second N-sample copy)
         del t_file
+        if time_scale != 1.0:
+            t *= time_scale
         dt_est = _check_time(path, time_column, t, rows_idx, lines, rtol, bool(dropped))
     else:
         t = (np.arange(n, dtype=float) if rows_idx.kept is None else rows_idx.kept) * dt
