@@ -143,17 +143,30 @@ def round_significant(v: np.ndarray, digits: int = DIGITS) -> np.ndarray:
         A new float64 array.
     """
     v = np.asarray(v, dtype=np.float64)
-    a = np.abs(v)
-    ok = np.isfinite(a) & (a > 0)
+    # in place on a few arrays (this runs on every value written: fewer passes, less memory)
+    k = np.abs(v)
+    ok = np.isfinite(k)
+    ok &= k > 0
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        e = np.floor(np.log10(np.where(ok, a, 1.0)))
-    k = (digits - 1 - e).astype(np.int64)  # decimals kept: v * 10**k has `digits` digits
-    ok &= (k >= -22) & (k <= 22)
-    idx = np.clip(k, -22, 22) + 22
-    s = _EXACT[idx]  # 10**|k|, exact
-    with np.errstate(over="ignore", invalid="ignore"):
-        out = np.where(k >= 0, np.rint(v * s) / s, np.rint(v / s) * s)
-    return np.where(ok, out, v)
+        np.log10(k, out=k)  # -inf, nan or inf where not ok: masked out below
+        np.floor(k, out=k)
+        np.subtract(digits - 1, k, out=k)  # decimals kept: v * 10**k has `digits` digits
+        ok &= (k >= -22) & (k <= 22)
+        np.clip(k, -22, 22, out=k)
+        k[~ok] = 0  # (nan would not index)
+        pos = k >= 0
+        idx = k.astype(np.intp)
+        idx += 22
+        s = _EXACT[idx]  # 10**|k|, exact
+        del idx
+        if pos.all():
+            out = np.multiply(v, s)
+            np.rint(out, out=out)
+            out /= s
+        else:
+            out = np.where(pos, np.rint(v * s) / s, np.rint(v / s) * s)
+    np.copyto(out, v, where=~ok)
+    return out
 
 
 def write_delimited(fh, names, data, delim: str = ",") -> None:
