@@ -296,3 +296,33 @@ def test_reading_and_writing_csv_import_no_pandas(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_parquet_numeric_columns_chunk_by_chunk(tmp_path):
+    """Float, int, float32 and decimal columns over several row groups (chunks), with nulls
+    and NaN: read one column at a time into float64 arrays, NaN for the missing cells."""
+    import decimal
+
+    pa = pytest.importorskip("pyarrow")
+    pq = pytest.importorskip("pyarrow.parquet")
+    n = 50
+    x = np.sin(np.arange(n) / 7.0)
+    miss = np.zeros(n, dtype=bool)
+    miss[[3, 17, 40]] = True
+    table = pa.table({
+        "t": pa.array(np.arange(n) * 1e-3),
+        "x": pa.array([None if m else float(v) for v, m in zip(x, miss, strict=True)]),
+        "i": pa.array([None if m else k for k, m in enumerate(miss)], type=pa.int32()),
+        "f": pa.array(x.astype(np.float32)),
+        "d": pa.array([decimal.Decimal(f"{v:.3f}") for v in x], type=pa.decimal128(6, 3)),
+    })
+    p = tmp_path / "c.parquet"
+    pq.write_table(table, p, row_group_size=16)
+    assert pq.read_table(p).column("x").num_chunks > 1
+    sig = load_signal(p, "x", "t", missing="fill")
+    assert sig.filled_rows == (4, 18, 41)
+    assert np.array_equal(sig.x[~miss], x[~miss])
+    ints = load_signal(p, "i", "t", missing="fill")
+    assert ints.filled_rows == (4, 18, 41) and np.array_equal(ints.x, np.arange(float(n)))
+    assert np.array_equal(load_signal(p, "f", "t").x, x.astype(np.float32).astype(float))
+    assert np.allclose(load_signal(p, "d", "t").x, np.round(x, 3), rtol=0, atol=1e-12)

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["read_numeric_fast"]
+__all__ = ["copy_float64", "read_numeric_fast"]
 
 _CHUNK = 1 << 20
 #: parse in pyarrow's thread pool
@@ -106,7 +106,7 @@ def _scan(path: Path, start: int) -> int | None:
     return max(0, tail.count(b"\n") - 1)
 
 
-def _copy_float64(col, dest: np.ndarray) -> int:
+def copy_float64(col, dest: np.ndarray) -> int:
     """Copy a pyarrow float64 array into ``dest`` (NaN for nulls); return its null count.
 
     Reads the Arrow buffers directly (``to_numpy`` would import pandas: about 45 MB and half
@@ -184,7 +184,7 @@ def read_numeric_fast(path: Path, header_line: int, header_end: int, n_fields: i
                 return None
             for j in wanted:
                 col = batch.column(batch.schema.get_field_index(names[j]))
-                nulls += _copy_float64(col, arrays[j][pos:pos + m])
+                nulls += copy_float64(col, arrays[j][pos:pos + m])
             pos += m
     except MemoryError:  # pyarrow's ArrowMemoryError too: never retry line by line
         raise

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._fast import read_numeric_fast
+from ._fast import copy_float64, read_numeric_fast
 from .errors import SignalFileError
 
 __all__ = [
@@ -355,22 +355,27 @@ def _read_parquet(path: Path, names) -> RawColumns:
     _indices(path, header, names)
     import pyarrow as pa
 
-    try:
-        table = pq.read_table(path, columns=list(dict.fromkeys(names)))
-    except (pa.ArrowException, OSError) as exc:
-        raise SignalFileError(f"{path}: cannot read as Parquet: {exc}") from None
-    if table.num_rows == 0:
-        raise SignalFileError(f"{path}: no data rows")
     cells = {}
-    for name in names:
-        col = table.column(name)
+    for name in dict.fromkeys(names):  # one column at a time: its Arrow table is freed next
+        try:
+            col = pq.read_table(path, columns=[name]).column(name)
+        except (pa.ArrowException, OSError) as exc:
+            raise SignalFileError(f"{path}: cannot read as Parquet: {exc}") from None
+        if len(col) == 0:
+            raise SignalFileError(f"{path}: no data rows")
         typ = col.type
         if pa.types.is_boolean(typ):
             raise SignalFileError(
                 f"{path}: column {name!r} holds booleans (Parquet type {typ}), not numbers")
         if pa.types.is_floating(typ) or pa.types.is_integer(typ) or pa.types.is_decimal(typ):
-            arr = np.array(col.cast(pa.float64()).to_numpy(zero_copy_only=False),
-                           dtype=np.float64)
+            # chunk by chunk into one float64 array (NaN for nulls), no pandas, no 2nd copy
+            arr = np.empty(len(col))
+            pos = 0
+            for chunk in col.chunks:
+                m = len(chunk)
+                copy_float64(chunk.cast(pa.float64()), arr[pos:pos + m])
+                pos += m
+            del col
             bad = np.flatnonzero(np.isinf(arr))
             if bad.size:
                 more = f" ({bad.size} such cells in the column)" if bad.size > 1 else ""
