@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._fast import read_numeric_fast
+from ._fast import copy_float64, read_numeric_fast
 from .errors import SignalFileError
 
 __all__ = [
@@ -104,7 +104,9 @@ class RawColumns:
 
 class ConsecutiveLines:
     """File line of each data row when they follow one another from line ``first`` (1-based):
-    ``lines[i] == first + i``, without an array of N numbers."""
+    ``lines[i] == first + i``, without an array of N numbers (also the data-row numbers of
+    :attr:`ehservo.io.Signal.rows` when no row was dropped). Indexable like the int array
+    (an int, a slice, an index or boolean array); ``numpy.asarray`` gives that array."""
 
     def __init__(self, first: int, n: int):
         self.first, self.n = int(first), int(n)
@@ -112,9 +114,19 @@ class ConsecutiveLines:
     def __len__(self) -> int:
         return self.n
 
+    @property
+    def shape(self) -> tuple[int]:
+        """``(n,)``, like the array."""
+        return (self.n,)
+
+    def __repr__(self) -> str:
+        return f"ConsecutiveLines(first={self.first}, n={self.n})"
+
     def __getitem__(self, i):
         if isinstance(i, slice):
             return np.arange(self.n)[i] + self.first
+        if isinstance(i, (np.ndarray, list, tuple)):
+            return np.arange(self.first, self.first + self.n)[i]
         i = int(i)
         if not -self.n <= i < self.n:
             raise IndexError(i)
@@ -343,22 +355,27 @@ def _read_parquet(path: Path, names) -> RawColumns:
     _indices(path, header, names)
     import pyarrow as pa
 
-    try:
-        table = pq.read_table(path, columns=list(dict.fromkeys(names)))
-    except (pa.ArrowException, OSError) as exc:
-        raise SignalFileError(f"{path}: cannot read as Parquet: {exc}") from None
-    if table.num_rows == 0:
-        raise SignalFileError(f"{path}: no data rows")
     cells = {}
-    for name in names:
-        col = table.column(name)
+    for name in dict.fromkeys(names):  # one column at a time: its Arrow table is freed next
+        try:
+            col = pq.read_table(path, columns=[name]).column(name)
+        except (pa.ArrowException, OSError) as exc:
+            raise SignalFileError(f"{path}: cannot read as Parquet: {exc}") from None
+        if len(col) == 0:
+            raise SignalFileError(f"{path}: no data rows")
         typ = col.type
         if pa.types.is_boolean(typ):
             raise SignalFileError(
                 f"{path}: column {name!r} holds booleans (Parquet type {typ}), not numbers")
         if pa.types.is_floating(typ) or pa.types.is_integer(typ) or pa.types.is_decimal(typ):
-            arr = np.array(col.cast(pa.float64()).to_numpy(zero_copy_only=False),
-                           dtype=np.float64)
+            # chunk by chunk into one float64 array (NaN for nulls), no pandas, no 2nd copy
+            arr = np.empty(len(col))
+            pos = 0
+            for chunk in col.chunks:
+                m = len(chunk)
+                copy_float64(chunk.cast(pa.float64()), arr[pos:pos + m])
+                pos += m
+            del col
             bad = np.flatnonzero(np.isinf(arr))
             if bad.size:
                 more = f" ({bad.size} such cells in the column)" if bad.size > 1 else ""
