@@ -1,6 +1,7 @@
 """The core install (issue 21): importing ehservo and the core commands (diff, run, export-c,
 the paper's band) need none of the ``sweep`` extra (Dask, Optuna, pandas) nor pyarrow;
-``ehservo sweep`` and ``ehservo tune`` without the extra exit 2 naming it.
+``ehservo sweep`` and ``ehservo tune`` without the extra exit 2 naming it, and so does
+``ehservo export-fmu`` without the ``fmu`` extra (FMPy).
 
 Each test runs a fresh interpreter in which the extra's packages are made uninstalled
 (``sys.modules[name] = None``: ``import name`` fails and ``importlib.util.find_spec`` says
@@ -16,7 +17,7 @@ from pathlib import Path
 import pytest
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")
-EXTRA = ("dask", "distributed", "optuna", "pandas", "pyarrow", "sqlalchemy")
+EXTRA = ("dask", "distributed", "optuna", "pandas", "pyarrow", "sqlalchemy", "fmpy")
 
 _PRELUDE = f"""
 import sys
@@ -84,3 +85,15 @@ main(["{command}", "s.toml", "--out", "o"])
     assert 'pip install "ehservo[sweep]"' in out.stderr
     assert "Traceback" not in out.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_export_fmu_without_the_extra_exits_2_naming_it(tmp_path):
+    code = """
+from ehservo.cli import main
+main(["export-fmu", "--method", "ard", "--out", "fmus"])
+"""
+    out = _python(code, tmp_path)
+    assert out.returncode == 2, out.stderr
+    assert 'pip install "ehservo[fmu]"' in out.stderr
+    assert "Traceback" not in out.stderr
+    assert not (tmp_path / "fmus").exists()

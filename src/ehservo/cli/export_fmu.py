@@ -60,10 +60,15 @@ def export_fmu_command(method, controller, plant, dt, order, lipschitz, options,
 
         ehservo export-fmu --plant --fmi-version 2 --out fmus
     """
+    import importlib.util
+
     from ..export.fmu import export_fmu
     from ..plant import BenchParams
 
     con = console()
+    if importlib.util.find_spec("fmpy") is None:
+        raise InputError("ehservo export-fmu needs the fmu extra (missing: fmpy, whose FMI "
+                         'headers it builds against); install it with: pip install "ehservo[fmu]"')
     if plant and (method or controller):
         raise InputError("--plant is an FMU of its own: give it without --method and "
                          "--controller")
