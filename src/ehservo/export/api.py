@@ -192,8 +192,9 @@ def generate_c(*, method=None, controller=None, dt: float = 1e-3, order: int | N
         :class:`~ehservo.differentiators.AutoKalmanParams`), or such an object
         (its own ``dt`` and options are used). Exclusive with ``controller``.
     controller : str or controller object, optional
-        ``"backstepping"``, ``"linear"``, or an :class:`ehservo.control.Backstepping` /
-        :class:`ehservo.control.LinearStateFeedback`.
+        A law of ``ehservo.export.EXPORT_CONTROLLERS`` by name (``"backstepping"``,
+        eq. (16); ``"linear"``, eq. (22); the laws beyond the paper), or an instance of its
+        class. Exclusive with ``method``.
     dt : float
         Sampling period [s] of the differentiator (default 1 ms, the paper's 1 kHz).
     order : int, optional
@@ -262,8 +263,23 @@ def export_c(out, *, method=None, controller=None, dt: float = 1e-3, order: int 
     out : str or Path
         Folder to write (created; its parent must exist). An existing folder keeps its
         other files; existing generated files are replaced only with ``force``.
-    method, controller, dt, order, L, options, precision, command
-        As in :func:`generate_c`.
+    method : str or Differentiator, optional
+        The differentiator, by name or as an object (see :func:`generate_c`). Exclusive with
+        ``controller``.
+    controller : str or controller object, optional
+        The control law, by name or as an object (see :func:`generate_c`).
+    dt : float
+        Sampling period [s] of the differentiator (default 1 ms, the paper's 1 kHz).
+    order : int, optional
+        Highest derivative (Levant, central); default: the method's natural order.
+    L : float, optional
+        Lipschitz constant for levant and super_twisting [U/s^(order+1)].
+    options : dict, optional
+        Method or law options, as in :func:`generate_c`.
+    precision : {"double", "float"}
+        The C type of every real number (default ``"double"``).
+    command : str, optional
+        The command line recorded in the files' banner (escaped; see :func:`generate_c`).
     force : bool
         Replace ``ehservo_<name>.h/.c``, ``main.c`` and ``Makefile`` if they exist.
 

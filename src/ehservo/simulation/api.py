@@ -162,13 +162,14 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
         (N,) [s], and ``t_end`` [s] (:mod:`ehservo.trajectories`); optionally
         ``hold_mask(t, settle=...)`` for the static error.
     controller : str or object
-        A registered controller (:func:`ehservo.control.controller_names`:
-        ``"backstepping"``, eq. (16); ``"linear"``, eq. (22)) or an instance of a registered
-        class.
+        A registered controller by name, any of
+        ``ehservo.control.controller_names(loop=True)`` (the paper's ``"backstepping"``,
+        eq. (16), and ``"linear"``, eq. (22), and the laws added beyond the paper; each
+        class's docstring gives its equations), or an instance of a registered class.
     differentiator : str or Differentiator
-        A registered method with a compiled loop kernel
-        (``ehservo.differentiators.method_names(loop=True)``: ``"ard"``, ``"levant"`` with
-        ``differentiator_options={"L": ...}``, ``"central"``, eq. (23)), an order-2
+        A registered method with a compiled loop kernel, any of
+        ``ehservo.differentiators.method_names(loop=True)`` (those that need ``L``, such as
+        ``"levant"``, take it in ``differentiator_options={"L": ...}``), an order-2
         differentiator object with this ``dt``, or ``"exact"``: the plant's true y, v, a fed
         to the controller (an oracle for studies and plumbing tests, not a differentiator).
         ``"auto"`` by name keeps only the filters of its bank with which the linearised
