@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 TUTORIALS = sorted((DOCS / "tutorials").glob("*.md"))
 PACKAGES = ["differentiators", "plant", "control", "simulation", "trajectories", "io",
-            "experiments", "analysis", "sweep", "identify"]
+            "experiments", "analysis", "sweep", "identify", "export"]
 
 
 def _blocks(path, lang=""):
