@@ -18,7 +18,7 @@ import numpy as np
 __all__ = ["STRICT_FLAGS", "CompileError", "find_compiler", "compile_c", "CDifferentiator",
            "CLaw", "struct_type"]
 
-#: the flags the generated code must compile cleanly with (issue 13), plus no FMA contraction
+#: the flags the generated code must compile cleanly with, plus no FMA contraction
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-ffp-contract=off")
 
 

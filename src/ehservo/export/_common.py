@@ -113,8 +113,8 @@ def banner(filename: str, what: str, meta: dict, comment: str = "c") -> str:
         "",
         *(_MIT.splitlines() if lic.upper() == "MIT" else [f"Licensed under {lic}."]),
     ]
-    # every line escaped: the command holds user paths and options (issue 24: a newline in
-    # --out must not start a Makefile rule, a '/*' must not trip -Werror=comment)
+    # every line escaped: the command holds user paths and options (a newline in --out must
+    # not start a Makefile rule, a '/*' must not trip -Werror=comment)
     lines = [comment_text(ln, comment) for ln in lines]
     if comment == "make":
         return "\n".join(("# " + ln).rstrip() for ln in lines) + "\n"

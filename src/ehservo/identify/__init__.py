@@ -1,4 +1,4 @@
-"""Identification of a bench from its logs (issue 19).
+"""Identification of a bench from its logs.
 
 - :func:`experiment`: a reference that makes the bench's parameters identifiable
   (:class:`ExperimentPlan`, written by ``ehservo excite``).

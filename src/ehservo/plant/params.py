@@ -186,11 +186,11 @@ class BenchParams:
     rate_v: float = 2000.0  # spool rate limit [1/s, full openings per s]; typical, ~300 Hz at 100 %
     k_stop: float = 1e7  # end-stop stiffness beyond |y| = l/2 [N/m]; numerical choice
     c_stop: float = 1e4  # end-stop damping [N s m^-1]; numerical choice (~0.65 of critical)
-    # ---- bench imperfections (issue 10); 0 = the ideal valve (all presets before them) ----
+    # ---- bench imperfections; 0 = the ideal valve ---------------------------------------
     null_bias: float = 0.0  # null bias [fraction of rated input]; MOOG G761: null shift < 2 %
     hysteresis: float = 0.0  # input play, full width [-]; G761: threshold < 0.5 %, hyst. < 3 %
     K_c0: float = 0.0  # valve-centre leak per valve [m^3/(s Pa)]; Merritt K_c0 = Q_c / (2 p_s)
-    # ---- single-rod cylinders (issue 19); 1 = the paper's double rod ----
+    # ---- single-rod cylinders; 1 = the paper's double rod --------------------------------
     area_ratio: float = 1.0  # chamber 2's annular area over chamber 1's, A2 / A1 [-] (A1 = S)
 
     def __post_init__(self):
@@ -232,9 +232,8 @@ class BenchParams:
     def ideal(cls, **overrides):
         """The ideal bench: no null bias, no hysteresis, no valve-centre leakage.
 
-        Equal to ``BenchParams()`` (the default), i.e. the plant as it was before the
-        imperfections existed; the closed loop on it is bit-identical to that plant's
-        (``tests/plant/test_bench_imperfections.py``).
+        Equal to ``BenchParams()`` (the default); its closed-loop runs are pinned by
+        stored digests (``tests/plant/test_bench_imperfections.py``).
         """
         return cls(null_bias=0.0, hysteresis=0.0, K_c0=0.0, **overrides)
 
