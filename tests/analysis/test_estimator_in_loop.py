@@ -113,3 +113,43 @@ def test_bad_differentiators_are_refused():
         error_sensitivity("backstepping", 0.0,
                           differentiator=KalmanDifferentiator(2e-3, 4, q=1.0, r=1.0))
     assert law_gains("backstepping", 0.0)["v"] != 0.0
+
+
+@pytest.mark.parametrize("law, make_diff, stable", [
+    ("desired_compensation", lambda: "central", True),
+    ("backstepping", lambda: AutoKalman(DT).bank_filter(19), True),
+    ("backstepping", lambda: AutoKalman(DT).bank_filter(44), False),
+    ("linear", lambda: "central", False)], ids=["dc-central", "16-f19", "16-f44", "22-central"])
+def test_margins_with_the_estimator_inside(law, make_diff, stable):
+    """margins(differentiator=...) closes the loop through the same estimator blocks: its
+    largest pole radius is error_sensitivity's; eq. (16) with filter 44 and eq. (22) with
+    eq. (23) are unstable (radius > 1) although stable with the true v and a; the stable
+    cases have a positive gain margin."""
+    from ehservo.analysis import margins
+
+    d = make_diff()
+    m = margins(law, 0.0, differentiator=d)
+    r = _radius(error_sensitivity(law, 0.0, differentiator=d))
+    assert m["pole_radius"] == pytest.approx(r, rel=1e-9)
+    assert (m["pole_radius"] < 1.0) == stable, m
+    if stable:
+        assert m["gain_margin_db"] > 0.0, m
+    assert margins(law, 0.0)["pole_radius"] < 1.0
+
+
+def test_margins_estimator_gain_margin_puts_a_pole_on_the_circle():
+    """With the stable filter 19 inside eq. (16): scaling the loop by the gain margin puts a
+    closed-loop pole on the unit circle; one sample of delay is accepted too."""
+    from ehservo.analysis import margins
+    from ehservo.analysis.margins import _loop
+
+    f19 = AutoKalman(DT).bank_filter(19)
+    m = margins("backstepping", 0.0, differentiator=f19)
+    k = 10 ** (m["gain_margin_db"] / 20)
+    Ao, Bo, Co = _loop("backstepping", 0.0, BenchParams(), None, 0, DT, None, False, f19)
+    assert Ao.shape[0] == 5 + f19.n_states
+    r = float(np.max(np.abs(np.linalg.eigvals(Ao - k * np.outer(Bo, Co)))))
+    assert r == pytest.approx(1.0, abs=1e-7)
+    assert np.isfinite(margins("backstepping", 0.0, delay=1, differentiator=f19)["pole_radius"])
+    with pytest.raises(ValueError, match="only 'central'"):
+        margins("backstepping", 0.0, differentiator="ard")

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["closed_loop_with_estimator", "kalman_blocks", "linear_estimator"]
+__all__ = ["closed_loop_with_estimator", "kalman_blocks", "linear_estimator",
+           "open_loop_with_estimator"]
 
 
 def linear_estimator(differentiator, dt):
@@ -102,6 +103,25 @@ def closed_loop_with_estimator(Phi, Gam, Kx, g, differentiator, dt):
         (A, B, C, nd): closed-loop matrices over [plant states, estimator states], inputs
         (n_v, n_a, n_y), output e; nd the number of estimator states.
     """
+    Ao, Go, U, Un, nd = open_loop_with_estimator(Phi, Gam, Kx, g, differentiator, dt)
+    n = Phi.shape[0]
+    A = Ao + np.outer(Go, U)
+    B = np.zeros((n + nd, 3))
+    B[:n] = np.outer(Gam[:, 0], Un)
+    B[n:, 2] = Ao[n:, 0]  # the estimator's Bd (it reads y, the plant's first state)
+    Cc = np.zeros((1, n + nd))
+    Cc[0, 0] = 1.0
+    return A, B, Cc, nd
+
+
+def open_loop_with_estimator(Phi, Gam, Kx, g, differentiator, dt):
+    """The loop of :func:`closed_loop_with_estimator` broken at the valve input.
+
+    Same parameters. Returns ``(Ao, Go, U, Un, nd)``: the open loop over [plant states,
+    estimator states] ``s_(k+1) = Ao s_k + Go u_k`` (the estimator fed the measured y), the
+    law's output ``u_k = U s_k + Un [n_v, n_a, n_y]`` and nd the number of estimator states;
+    the closed loop is ``Ao + Go U``.
+    """
     Ad, Bd, Cz, Dz = (differentiator if isinstance(differentiator, tuple)
                       else linear_estimator(differentiator, dt))
     n, nd = Phi.shape[0], Ad.shape[0]
@@ -115,18 +135,12 @@ def closed_loop_with_estimator(Phi, Gam, Kx, g, differentiator, dt):
     Kp[1] -= gv
     Kp[2] -= ga
     dy = gy + gv * Dz[0] + ga * Dz[1]         # u per unit of the measured position
-    Ux = Kp + dy * C
-    Uw = gv * Cz[0] + ga * Cz[1]
+    U = np.concatenate([Kp + dy * C, gv * Cz[0] + ga * Cz[1]])
     Un = np.array([gv, ga, dy])
-    G = Gam[:, 0]
-    A = np.zeros((n + nd, n + nd))
-    A[:n, :n] = Phi + np.outer(G, Ux)
-    A[:n, n:] = np.outer(G, Uw)
-    A[n:, :n] = np.outer(Bd, C)
-    A[n:, n:] = Ad
-    B = np.zeros((n + nd, 3))
-    B[:n] = np.outer(G, Un)
-    B[n:, 2] = Bd
-    Cc = np.zeros((1, n + nd))
-    Cc[0, 0] = 1.0
-    return A, B, Cc, nd
+    Ao = np.zeros((n + nd, n + nd))
+    Ao[:n, :n] = Phi
+    Ao[n:, :n] = np.outer(Bd, C)
+    Ao[n:, n:] = Ad
+    Go = np.zeros(n + nd)
+    Go[:n] = Gam[:, 0]
+    return Ao, Go, U, Un, nd

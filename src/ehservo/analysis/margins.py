@@ -26,6 +26,11 @@ Model errors: the law is built on ``model_params`` (the controller's design mode
 which scales L by 1.25. The adaptive law is linearised with its estimates frozen at their
 initial values (the adaptation is orders of magnitude slower than this loop); integral
 action is left out (it only adds a slow pole near z = 1).
+
+With ``differentiator=`` a linear estimator (central, Kalman, one filter of the ``auto``
+bank) sits inside the loop: (Phi, Gamma) then also carry its states, fed the measured
+position, and K reads its estimates instead of the true v and a (the same blocks as
+``error_sensitivity(differentiator=...)``, :mod:`ehservo.analysis._estimators`).
 """
 
 from __future__ import annotations
@@ -44,8 +49,9 @@ MARGIN_KEYS = {"gain_margin_db": "dB", "phase_margin_deg": "deg", "gain_margin_h
                "phase_margin_hz": "Hz", "modulus_margin": "-", "pole_radius": "-"}
 
 
-def _loop(controller, y0, plant, model, delay, dt, options, dry_friction):
-    """(A_o, B_o, C_o) of the discrete loop transfer function L (module docstring)."""
+def _loop(controller, y0, plant, model, delay, dt, options, dry_friction, differentiator=None):
+    """(A_o, B_o, C_o) of the discrete loop transfer function L (module docstring), with the
+    estimator's states after the bench's when ``differentiator`` is not None."""
     import control
 
     from ..simulation import controllers as _ctrl
@@ -62,6 +68,13 @@ def _loop(controller, y0, plant, model, delay, dt, options, dry_friction):
     K[2] = g["a"] + k_pl * plant.M / plant.S
     d = control.c2d(control.ss(A, B, np.eye(n), np.zeros((n, 1))), dt, method="zoh")
     Phi, Gam = np.asarray(d.A), np.asarray(d.B)[:, 0]
+    if differentiator is not None:
+        from ._estimators import open_loop_with_estimator
+
+        Phi, Gam, U, _, _ = open_loop_with_estimator(Phi, Gam[:, None], K, g, differentiator,
+                                                     dt)
+        K = U  # u = K s: the same convention as the bench-only K
+        n = Phi.shape[0]
     m = n + delay
     Ao = np.zeros((m, m))
     Bo = np.zeros(m)
@@ -100,7 +113,7 @@ def _refine(f, a, b):
 
 
 def margins(controller, y0, *, plant_params=None, model_params=None, delay=0, dt=1e-3,
-            controller_options=None, dry_friction=False, n_freq=20000):
+            controller_options=None, dry_friction=False, n_freq=20000, differentiator=None):
     """Gain, phase and modulus margins of the sampled loop at rest at ``y0`` (module docstring).
 
     Parameters
@@ -124,6 +137,14 @@ def margins(controller, y0, *, plant_params=None, model_params=None, delay=0, dt
         False: the piston moving faster than v_tanh).
     n_freq : int
         Points of the frequency grid (log-spaced up to the Nyquist frequency).
+    differentiator : str, Differentiator or None
+        None (default): the law reads the true v and a. Otherwise a linear estimator put
+        inside the loop (fed the measured position, its estimates read by the law), as
+        :func:`~ehservo.analysis.error_sensitivity` takes it: ``"central"``, a
+        ``CentralDifference`` of order 2, a ``KalmanDifferentiator`` / ``Kalman`` object, or
+        one filter of the ``auto`` bank (``AutoKalman(dt).bank_filter(i)``); its period must
+        be ``dt``. The margins then say whether (and by how much) that estimator
+        destabilises the law.
 
     Returns
     -------
@@ -142,7 +163,7 @@ def margins(controller, y0, *, plant_params=None, model_params=None, delay=0, dt
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be a positive period [s], got {dt!r}")
     Ao, Bo, Co = _loop(controller, y0, plant, model_params, int(delay), float(dt),
-                       controller_options, dry_friction)
+                       controller_options, dry_friction, differentiator)
     radius = float(np.max(np.abs(np.linalg.eigvals(Ao - np.outer(Bo, Co)))))
     w = np.pi * np.logspace(-5, 0, n_freq)[:-1]  # rad/sample, below Nyquist
     L = _freq(Ao, Bo, Co, w)
