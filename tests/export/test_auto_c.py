@@ -32,6 +32,8 @@ from ehservo.differentiators.testing import measure, rms_errors, sine
 from ehservo.export import CDifferentiator, export_c, find_compiler, generate_c
 
 DT = 1e-3
+#: the filters of the default bank with which eq. (16) is stable (loop_safe_members)
+LOOP_SAFE_16 = (0, 1, 2, 3, 19, 20, 21, 22, 23)
 
 #: key -> (export_c kwargs, the Python object with the same settings)
 CASES = {
@@ -41,6 +43,9 @@ CASES = {
                                                           "guard_run": 5, "tau_ll": 0.5}),
                     lambda: AutoKalman(2e-3, blend=0.0, reset_gap=0.0, guard_run=5,
                                        tau_ll=0.5)),
+    # the bank simulate(differentiator="auto") keeps for eq. (16) (its loop-safe filters)
+    "auto_members": (dict(method="auto", dt=DT, options={"members": LOOP_SAFE_16}),
+                     lambda: AutoKalman(DT, members=LOOP_SAFE_16)),
 }
 
 
@@ -193,6 +198,55 @@ def test_cli_bad_auto_options_exit_2(tmp_path, args, words):
 def test_single_order_bank_is_refused_with_a_reason():
     with pytest.raises(ValueError, match="orders"):
         generate_c(method=AutoKalman(DT, orders=(5,)))
+    # a bank restricted to one order: the message says that, not "the bank differs"
+    for m in ((0, 1, 2), (20, 44)):
+        with pytest.raises(ValueError, match=r"keeps only filters of order .* at least one "
+                                             r"filter of each order"):
+            generate_c(method=AutoKalman(DT, members=m))
+
+
+def test_restricted_bank_bit_identical_and_its_tables(built):
+    """A bank restricted with members= (an object or the option) exports exactly that bank:
+    its sizes and tables in the C, the same numbers as the restricted numba bank, bit for
+    bit (not merely within REL_TOL), and not those of the whole bank."""
+    kw, make = CASES["auto_members"]
+    exe, res = built("auto_members", **kw)
+    d = make()
+    c = (res.out / "ehservo_auto.c").read_text()
+    assert (d.m4, d.m5) == (5, 4)
+    assert "#define M4 5\n" in c and "#define M5 4\n" in c
+    assert f"#define NT {int(d._params[10])}\n" in c
+    assert "Restricted bank: filters [0, 1, 2, 3, 19, 20, 21, 22, 23]" in (
+        res.out / "ehservo_auto.h").read_text()
+    x = glitch_signal(30_000)
+    out = run_filter(exe, x, 3)
+    assert np.array_equal(out, d.run(x))
+    assert not np.array_equal(out, AutoKalman(DT).run(x))
+    # the object and the option give the same code (the banner's command line aside)
+    same = generate_c(method=d, command="x").files()
+    assert same["ehservo_auto.c"] == generate_c(**kw, command="x").files()["ehservo_auto.c"]
+
+
+@pytest.mark.parametrize("value", ["0,1,2,3,19,20,21,22,23", "23,0,1,2,3,19,20,21,22"])
+def test_cli_members_option(tmp_path, value):
+    out = tmp_path / "m"
+    res = CliRunner().invoke(main, ["export-c", "--method", "auto", "-O", f"members={value}",
+                                    "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "#define M4 5\n" in (out / "ehservo_auto.c").read_text()
+
+
+@pytest.mark.parametrize("value, words", [("0,1,2", "keeps only filters of order 4"),
+                                          ("5", "keeps only filters of order 4"),
+                                          ("0,1.5", "whole numbers"), ("x", "whole numbers"),
+                                          ("0,45", "0..44")])
+def test_cli_bad_members_exit_2(tmp_path, value, words):
+    out = tmp_path / "m"
+    res = CliRunner().invoke(main, ["export-c", "--method", "auto", "-O", f"members={value}",
+                                    "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    assert "Traceback" not in res.output and words in res.output, res.output
+    assert not out.exists()
 
 
 @pytest.mark.skipif(shutil.which("nm") is None, reason="no nm (binutils) on PATH")

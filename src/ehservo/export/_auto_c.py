@@ -47,6 +47,13 @@ def auto_tables(d: AutoKalman):
     if tuple(p.orders) != (4, 5):
         raise ValueError(f"orders: the C template of 'auto' needs the bank of orders (4, 5), "
                          f"got {tuple(p.orders)!r}")
+    if d.m4 == 0 or d.m5 == 0:
+        full4 = len(AutoKalman(dt, p).rhos[4])
+        raise ValueError(f"members={d.members!r} keeps only filters of order "
+                         f"{4 if d.m5 == 0 else 5}: the C template of 'auto' needs at least "
+                         f"one filter of each order (order 4: indices 0..{full4 - 1}, "
+                         f"order 5: {full4}..); a bank restricted to one order is not "
+                         "exported")
     bank = {}
     for n in (4, 5):  # the steady filters at the object's q / r levels (AutoKalman.rhos)
         to_si = dt ** -np.arange(n, dtype=float)
@@ -422,7 +429,10 @@ def auto_module(d: AutoKalman, precision, meta):
            "to change dt or the bandwidths, re-run the generator. Like the Python class it "
            "is\nexact for |x| <= 1e150 (it squares innovations); in float, keep |x| well "
            "below 1e15.\nMirrors ehservo.differentiators.AutoKalman (_kalman_kernels.auto_run) "
-           "operation by\noperation.")
+           "operation by\noperation." + (
+               "" if d.members is None else
+               f"\nRestricted bank: filters {list(d.members)} of the full bank (AutoKalman("
+               "members=...), order 4 first, each order slow to fast)."))
     mod = assemble("auto", doc, 3, params, consts, vars_, checks, derive, helpers, step,
                    precision, meta)
     mod.layout["tables"] = table_layout(tables)

@@ -128,10 +128,31 @@ def _build_differentiator(method, dt, order, L, options):
                              f"{info.name!r}")
         opts["L"] = L
     n = (info.max_order or 2) if order is None else order
+    if info.name == "auto" and "members" in opts:
+        opts["members"] = _member_indices(opts["members"])
     try:
         return info.build(dt, n, **opts)
     except TypeError as exc:  # an option the class does not take
         raise ValueError(f"bad option for method {info.name!r}: {exc}") from None
+
+
+def _member_indices(value) -> tuple:
+    """``members`` of the auto bank as given to export: an int, a text ``"0,1,19"`` (as
+    ``-O members=0,1,19`` leaves a single index or comma list) or a sequence of whole
+    numbers (``-O`` turns a comma list into floats) -> a tuple of ints."""
+    items = value.split(",") if isinstance(value, str) else (
+        [value] if isinstance(value, int | float) else value)
+    out = []
+    try:
+        for v in items:
+            f = float(v)
+            if isinstance(v, bool) or not (f.is_integer() and 0 <= f < 1e6):
+                raise ValueError
+            out.append(int(f))
+    except (TypeError, ValueError):
+        raise ValueError(f"auto option members: expected filter indices (whole numbers "
+                         f">= 0, e.g. members=0,1,19), got {value!r}") from None
+    return tuple(out)
 
 
 def _build_law(controller, options):
@@ -168,7 +189,8 @@ def _describe(obj) -> dict:
     if isinstance(obj, AutoKalman):
         return {"dt": obj.dt, **{k: (list(v) if isinstance(v, tuple) else v)
                                  for k, v in asdict(obj.params).items()},
-                "filters": [obj.m4, obj.m5]}
+                "filters": [obj.m4, obj.m5],
+                "members": None if obj.members is None else list(obj.members)}
     if isinstance(obj, Kalman):
         return {"dt": obj.dt, "order": obj.order, "n_states": obj.n_states, "q": obj.q,
                 "r": obj.r, "rho": obj.rho, "n_diffuse": obj.n_diffuse}
