@@ -304,3 +304,26 @@ def test_parameters_reach_the_algorithm(fmus):
     ref = python_u(law, X)
     assert np.array_equal(out["u"][1:], ref[:-1])
     assert not np.array_equal(ref, python_u(Backstepping(), X))
+
+
+def test_law_with_a_restricted_auto_bank_reproduces_simulate(tmp_path, fmus):
+    """``simulate(..., "backstepping", "auto")`` runs the bank restricted to its loop-safe
+    filters; ``export-fmu --controller backstepping --method auto -M members=...`` with those
+    filters and the plant FMU reproduce it (same u, position within 1 um)."""
+    tr = paper_trajectories(quick=True)["quintic"]
+    r = simulate(tr, "backstepping", "auto", seed=3, duration=2.0)
+    note = r.config["auto_bank"]
+    members = note.rsplit(": ", 1)[1].strip("()").replace(" ", "")
+    assert members == "0,1,2,3,19,20,21,22,23", note
+    out = tmp_path / "f"
+    res = _run(["--controller", "backstepping", "--method", "auto", "-M",
+                f"members={members}", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    fmu = out / "ehservo_backstepping_auto.fmu"
+    rec = cosimulate(fmu, fmus("plant", "plant", 3).path, tr, seed=3, duration=2.0)
+    assert np.array_equal(rec["u"], r.u)
+    assert np.abs(rec["y"] - r.y).max() <= 1e-6
+    # the whole bank (no members) is another controller: not simulate()'s
+    full = export_fmu(tmp_path / "full", controller="backstepping", method="auto")
+    rec = cosimulate(full.path, fmus("plant", "plant", 3).path, tr, seed=3, duration=2.0)
+    assert not np.array_equal(rec["u"], r.u)
