@@ -135,6 +135,8 @@ def test_margins_with_the_estimator_inside(law, make_diff, stable):
     if stable:
         assert m["gain_margin_db"] > 0.0, m
     assert margins(law, 0.0)["pole_radius"] < 1.0
+    if law == "backstepping" and not stable:  # the docstring's example: +1.77 dB, unstable
+        assert m["gain_margin_db"] == pytest.approx(1.768, abs=1e-3)
 
 
 def test_margins_estimator_gain_margin_puts_a_pole_on_the_circle():

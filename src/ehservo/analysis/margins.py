@@ -14,7 +14,10 @@ on the unit circle ``z = exp(j 2 pi f dt)``, 0 < f < 1 / (2 dt):
 
 - gain margin [dB]: ``-20 log10 |L|`` at the phase crossover (L real and negative) whose gain
   change brings a closed-loop pole to the unit circle first (the smallest factor > 1 for a
-  stable loop; for an unstable loop the crossing nearest |L| = 1, negative in dB);
+  stable loop; for an unstable loop the crossing nearest |L| = 1, usually negative in dB
+  but not always: eq. (16) with the fastest order-5 filter of the ``auto`` bank inside gives
+  +1.77 dB, the edge of a narrow stable window around 1.23 times its gain, so read the
+  stability from ``pole_radius``);
 - phase margin [deg]: ``180 + arg L`` at the gain crossover |L| = 1 (smallest magnitude);
 - modulus margin: ``min |1 + L|`` (the distance from the Nyquist curve to -1; >= 0.5 keeps the
   sensitivity peak below 6 dB);
