@@ -119,3 +119,17 @@ def test_bad_arguments():
         margins("servo", 0.0, delay=-1)
     with pytest.raises(TypeError, match="plant_params"):
         margins("servo", 0.0, plant_params={})
+
+
+@pytest.mark.parametrize("area_ratio", [1.0, 0.6])
+def test_pole_radius_equals_error_sensitivity_loop_single_rod_too(area_ratio):
+    """The loop broken at the valve input closes into error_sensitivity's loop: same largest
+    pole, for the double rod and a 0.6 single rod (the pressures' share of the force
+    balance, (1 + area_ratio) S, in both)."""
+    from ehservo.analysis import error_sensitivity
+
+    plant = BenchParams.typical_bench(area_ratio=area_ratio)
+    for law in ("desired_compensation", "backstepping"):
+        m = margins(law, 0.02, plant_params=plant)
+        sys = error_sensitivity(law, 0.02, params=plant)
+        assert m["pole_radius"] == pytest.approx(float(np.max(np.abs(sys.poles()))), rel=1e-9)

@@ -42,8 +42,8 @@ import math
 
 import numpy as np
 
-from ..plant import BenchParams, friction_dry_slope
-from .sensitivity import _plant_yva_spool, law_gains
+from ..plant import BenchParams
+from .sensitivity import _plant_yva_spool, law_gains, state_feedback
 
 __all__ = ["margins", "margins_table"]
 
@@ -63,12 +63,7 @@ def _loop(controller, y0, plant, model, delay, dt, options, dry_friction, differ
     g = law_gains(law, y0, None, plant)
     A, B, _ = _plant_yva_spool(plant, float(y0), dry_friction)
     n = A.shape[0]
-    c = plant.b + (float(friction_dry_slope(0.0, plant.to_array())) if dry_friction else 0.0)
-    k_pl = 0.5 * (g["p1"] - g["p2"])
-    K = np.zeros(n)
-    K[0] = g["y"]
-    K[1] = g["v"] + k_pl * c / plant.S
-    K[2] = g["a"] + k_pl * plant.M / plant.S
+    K = state_feedback(g, plant, n, dry_friction)  # the single rod's pressures included
     d = control.c2d(control.ss(A, B, np.eye(n), np.zeros((n, 1))), dt, method="zoh")
     Phi, Gam = np.asarray(d.A), np.asarray(d.B)[:, 0]
     if differentiator is not None:

@@ -231,18 +231,25 @@ def _open_loop(controller, y0, controller_options, plant, dry_friction):
     states) and Kn (errors) at rest at y0."""
     g = law_gains(controller, y0, controller_options, plant)
     A, B, names_x = _plant_yva_spool(plant, float(y0), dry_friction)
-    n = A.shape[0]
-    # the law reads y, v, a and the pressures; at rest p1 + p2 is constant and
-    # S (p1 - alpha p2) = M a + c v (force balance; alpha = area_ratio, 1 for the double
-    # rod), so dp1 = -dp2 = (M a + c v) / ((1 + alpha) S)
+    Kx = state_feedback(g, plant, A.shape[0], dry_friction)
+    Kn = np.array([[g["v"], g["a"], g["y"]]])
+    return g, A, B, names_x, Kx, Kn
+
+
+def state_feedback(g, plant, n, dry_friction):
+    """The law's feedback on the linear bench's state (y, v, a, spool...), shape (n,).
+
+    The law reads y, v, a and the pressures; at rest p1 + p2 is constant and
+    S (p1 - alpha p2) = M a + c v (force balance; alpha = area_ratio, 1 for the double rod),
+    so dp1 = -dp2 = (M a + c v) / ((1 + alpha) S).
+    """
     c = plant.b + (float(friction_dry_slope(0.0, plant.to_array())) if dry_friction else 0.0)
     k_pl = (g["p1"] - g["p2"]) / (1.0 + plant.area_ratio)
     Kx = np.zeros(n)
     Kx[0] = g["y"]
     Kx[1] = g["v"] + k_pl * c / plant.S
     Kx[2] = g["a"] + k_pl * plant.M / plant.S
-    Kn = np.array([[g["v"], g["a"], g["y"]]])
-    return g, A, B, names_x, Kx, Kn
+    return Kx
 
 
 def _plant_yva_spool(plant, y0, dry_friction):
