@@ -37,24 +37,28 @@ def _V_dc(t, x, traj, p, plant_p):
     return 0.5 * e1 * e1 + 0.5 * e2 * e2 / G1 + 0.5 * e3 * e3 / (G1 * g2)
 
 
+@pytest.mark.parametrize("ar", [1.0, 0.6, 0.5])
 @pytest.mark.parametrize("t, y_off, v_off, dp_off, theta", [
     (0.1, 2e-4, 3e-3, 2e4, (1.04, -0.004)),
     (0.7, -1e-4, -2e-3, -3e4, (0.95, 0.006)),
     (1.3, 5e-5, 1e-3, 1e4, (1.1, 0.0)),
 ])
-def test_lyapunov_identity(t, y_off, v_off, dp_off, theta):
+def test_lyapunov_identity(t, y_off, v_off, dp_off, theta, ar):
     """V_a' = V_DC' + theta~^T Gamma^-1 theta^' along the bench (valve gain theta_1 R_m,
     null bias giving theta_2, valve instantaneous, exact states) equals the expression of
-    the module docstring, term by term (the e3 tuning without smoothing, where it is exact)."""
+    the module docstring, term by term (the e3 tuning without smoothing, where it is exact),
+    on the double rod and single rods of area ratio 0.6 and 0.5 (issue 19: f3, g3 and the
+    stiffness gamma2 are the single rod's, docs/single-rod.md)."""
     th1, th2_true = 1.15, -1.15 * 0.004  # bench R = 1.15 R_m, null bias 0.4 %
-    plant = P_EXACT.replace(R=P_EXACT.R * th1, null_bias=0.004)
-    pm = P_EXACT.to_array()
+    model = P_EXACT.replace(area_ratio=ar)
+    plant = model.replace(R=model.R * th1, null_bias=0.004)
+    pm = model.to_array()
     pp = plant.to_array()
     traj = Sine(amplitude=0.05, frequency=0.5, offset=0.02)
     Gamma = np.array([300.0, 50.0])
     law = AdaptiveRobust(*C, gamma1=G1, gamma_R=Gamma[0], gamma_d=Gamma[1], f_tau=None,
                          tuning="e3", R_bounds=(0.5, 1.5), d_bounds=(-0.05, 0.05),
-                         model=P_EXACT)
+                         model=model)
     yd, vd, ad, jd = traj.evaluate(t)
     x = rest_state(plant, yd + y_off)
     x[1] = vd + v_off
@@ -84,17 +88,37 @@ def test_lyapunov_identity(t, y_off, v_off, dp_off, theta):
         2 * dy) * x[1]
 
     def a1(v):
-        return (P_EXACT.b + friction_dry_slope(v, pm)) / P_EXACT.M
+        return (model.b + friction_dry_slope(v, pm)) / model.M
 
     from ehservo.plant import f3_nb, g3_nb
     g = g3_nb(x[0], x[2], x[3], plant.pP, plant.pT, u, pm)
     ff = -f3_nb(x[0], vd, ad, x[2], x[3], pm) + jd
     u_d = (ff / g - theta[1]) / theta[0]
     tau = g * np.array([u_d, 1.0]) * e3 / (G1 * g2)
-    np.testing.assert_allclose(theta_dot, Gamma * tau, rtol=1e-12)
+    # theta_dot comes from (theta^+ - theta^) / dt: the rounding of theta^+ over dt
+    np.testing.assert_allclose(theta_dot, Gamma * tau, rtol=1e-12,
+                               atol=4.0 * np.finfo(float).eps * np.abs(s0[:2]).max() / 1e-3)
     expected = arc_vdot_terms(e1, e2, e3, a1(x[1]) * a - a1(vd) * ad, g2dot, theta_err,
                               theta_dot, tau, u, u_d, g, *C, G1, g2, law.k_r, Gamma)
     assert vdot == pytest.approx(expected, rel=1e-5)
+
+
+@pytest.mark.parametrize("ar", [1.0, 0.6, 0.5])
+def test_g_nom_is_g3_at_balanced_pressures(ar):
+    """The floor's reference and the robust gain's g_nom is the model's own g3 at
+    p1 = p2 = (pP + pT) / 2, on the double and single rods (issue 19), along the stroke."""
+    from ehservo.control.adaptive_robust import _g_nom
+    from ehservo.plant import g3_nb
+
+    P = BenchParams(area_ratio=ar)
+    pm, pc = P.to_array(), 0.5 * (P.pP + P.pT)
+    for y in (-0.08, 0.0, 0.05):
+        want = g3_nb(y, pc, pc, P.pP, P.pT, 1.0, pm)
+        assert _g_nom(y, P.pP, P.pT, pm) == pytest.approx(want, rel=1e-12)
+        assert g3_nb(y, pc, pc, P.pP, P.pT, -1.0, pm) == pytest.approx(want, rel=1e-12)
+    law = AdaptiveRobust(model=P)
+    assert law.k_r == pytest.approx(g3_nb(0.0, pc, pc, P.pP, P.pT, 1.0, pm) * law.h ** 2
+                                    / (4.0 * law.eps_r), rel=1e-12)
 
 
 def test_projection_holds_the_estimates_in_their_bounds():

@@ -29,6 +29,10 @@ CASES = {
         lambda: AdaptiveRobust(gamma_R=8e4, gamma_d=2e3, tuning="e3", f_tau=50.0, eps_r=1e9,
                                R_scale0=1.1, u_offset0=0.005,
                                model=design_params().replace(**MISMATCH))),
+    # single rod (issue 19): f3, g3, the stiffness and the floor's g_nom take area_ratio
+    "adaptive_robust_single_rod": (
+        dict(controller="adaptive_robust", options={"area_ratio": 0.6, "eps_g": 0.5}),
+        lambda: AdaptiveRobust(eps_g=0.5, model=design_params().replace(area_ratio=0.6))),
 }
 
 

@@ -59,7 +59,7 @@ from numba import njit
 
 from ehservo.plant import BenchParams, f3_nb, g3_nb
 from ehservo.plant.hydraulics import chamber_volumes
-from ehservo.plant.params import I_BETA, I_M, I_NV, I_R, I_S
+from ehservo.plant.params import I_AR, I_BETA, I_M, I_NV, I_R, I_S
 
 from .backstepping import _check_positive, design_params
 from .desired_compensation import desired_compensation_gains, hydraulic_stiffness_nb
@@ -81,10 +81,12 @@ ARC_ESTIMATES = (("R_scale", "-"), ("u_offset", "-"))
 
 @njit(cache=True, error_model="numpy")
 def _g_nom(y, pP, pT, pm):
-    """g3 [m/s^3] at balanced pressures (the floor's reference, as desired compensation)."""
+    """g3 [m/s^3] at balanced pressures ``p1 = p2 = (pP + pT) / 2`` (the floor's reference,
+    as desired compensation); single rod (``area_ratio`` alpha): ``S beta / M R
+    sqrt((pP - pT) / 2) (1/V1 + alpha/V2)``, g3 of eq. (14) there (docs/single-rod.md)."""
     v1, v2 = chamber_volumes(y, pm)
     return (pm[I_S] * pm[I_BETA] / pm[I_M] * pm[I_NV] * pm[I_R]
-            * math.sqrt(max(0.5 * (pP - pT), 0.0)) * (1.0 / v1 + 1.0 / v2))
+            * math.sqrt(max(0.5 * (pP - pT), 0.0)) * (1.0 / v1 + pm[I_AR] / v2))
 
 
 @njit(cache=True, error_model="numpy")

@@ -58,7 +58,7 @@ _BODY = r"""    const R c1 = p->c1;
     R v1, v2, g_nom, floor_g, g_p, g, u, u_d, e_t, e3f, sc, n1, n2;
     chamber_volumes(p, y, &v1, &v2);
     g_nom = (p->S * p->beta / p->M * p->n_valves * p->R
-             * SQRT(py_max(RL(0.5) * (pP - pT), RL(0.0))) * (RL(1.0) / v1 + RL(1.0) / v2));
+             * SQRT(py_max(RL(0.5) * (pP - pT), RL(0.0))) * (RL(1.0) / v1 + p->area_ratio / v2));
     floor_g = eps_g * g_nom;
     /* branch of eq. (10): the candidate whose sign agrees with its branch */
     g_p = py_max(g3(p, y, p1, p2, pP, pT, RL(1.0)), floor_g);
