@@ -10,7 +10,12 @@ import pytest
 
 from ehservo.plant import BenchParams
 from ehservo.simulation import METRIC_NAMES, simulate
-from ehservo.simulation.faults import ESTIMATOR_MARGIN, estimator_bounds, estimator_fault
+from ehservo.simulation.faults import (
+    ESTIMATOR_MARGIN,
+    estimator_bounds,
+    estimator_bounds_by_direction,
+    estimator_fault,
+)
 from ehservo.trajectories import Sine
 
 
@@ -93,3 +98,71 @@ def test_cli_run_exits_with_the_diverged_status_on_a_fault(tmp_path):
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["metrics"]["estimator_fault"] is True
     assert doc["estimator_fault"].startswith("estimator fault at t = ")
+
+
+def test_single_rod_bounds_by_direction():
+    """Issue 19: a single rod's filling chamber is A1 extending, A2 = 0.6 A1 retracting, so the
+    speed bound retracting is 1/0.6 times the extending one; the force bound each way is one
+    chamber at supply, the other at the cavitation floor. The double rod's pairs are equal and
+    bit-identical to the symmetric formulas."""
+    P = BenchParams(area_ratio=0.6)
+    (v_ext, v_ret), (a_pos, a_neg) = estimator_bounds_by_direction(P)
+    q = P.n_valves * P.R * math.sqrt(P.pP - P.p_min)
+    assert v_ext == pytest.approx(q / P.S, rel=1e-12)
+    assert v_ret == pytest.approx(q / (0.6 * P.S), rel=1e-12)
+    extra = P.F_S + P.M * abs(P.g_y)
+    assert a_pos == pytest.approx((P.S * P.pP - 0.6 * P.S * P.p_min + extra) / P.M, rel=1e-12)
+    assert a_neg == pytest.approx((0.6 * P.S * P.pP - P.S * P.p_min + extra) / P.M, rel=1e-12)
+    assert estimator_bounds(P) == (v_ret, a_pos)
+    (ve, vr), (ap, an) = estimator_bounds_by_direction(BenchParams())
+    assert ve == vr and ap == an and estimator_bounds(BenchParams()) == (ve, ap)
+
+
+def test_single_rod_fault_is_judged_by_direction():
+    """On the 0.6 single rod a speed 1.2 x the margin of the extending bound is a fault
+    extending and none retracting (below the retracting bound's margin, 1.67 x)."""
+    P = BenchParams(area_ratio=0.6)
+    (v_ext, v_ret), (a_pos, a_neg) = estimator_bounds_by_direction(P)
+    t = np.arange(10) * 1e-3
+    a = np.zeros(10)
+    v = np.zeros(10)
+    v[3] = -1.2 * ESTIMATOR_MARGIN * v_ext
+    assert -v[3] < ESTIMATOR_MARGIN * v_ret
+    assert estimator_fault(t, v, a, P)[0]["estimator_fault"] is False
+    v[5] = -v[3]
+    m, reason = estimator_fault(t, v, a, P)
+    assert m["estimator_fault_at_s"] == t[5] and "extending" in reason
+    v[:] = 0.0
+    a[4] = -1.01 * ESTIMATOR_MARGIN * a_neg  # below the downward bound, above the upward's
+    assert a_neg < a_pos
+    m, reason = estimator_fault(t, v, a, P)
+    assert m["estimator_fault_at_s"] == t[4] and "downwards" in reason
+    a[4] = 1.01 * ESTIMATOR_MARGIN * a_neg
+    assert estimator_fault(t, v, a, P)[0]["estimator_fault"] is False
+
+
+@pytest.mark.parametrize("ar", [1.0, 0.6, 0.5])
+def test_full_opening_from_rest_no_load_speed_and_bounds(ar):
+    """The plant itself at u = +1 and u = -1 from rest (no friction, gravity only): the steady
+    speed is velocity_capacity's derivation of the module docstring (the no-load speed,
+    different each way on a single rod) to 0.1 %, below the direction's bound; the start-up
+    overshoot (no damping here) stays inside the margin of that bound."""
+    from scipy.integrate import solve_ivp
+
+    from ehservo.plant import rest_state, rhs_scalar
+
+    P = BenchParams(area_ratio=ar, F_C=0.0, F_S=0.0, b=0.0)
+    p = P.to_array()
+    cap = P.velocity_capacity()
+    v_bound = estimator_bounds_by_direction(P)[0]
+    for u, y0, want, bound in ((1.0, -0.12, cap[0], v_bound[0]),
+                               (-1.0, 0.12, cap[1], v_bound[1])):
+        sol = solve_ivp(lambda t, x, uu: rhs_scalar(*x, uu, p), (0.0, 0.12), rest_state(P, y0),
+                        method="LSODA", rtol=1e-9, atol=[1e-9, 1e-9, 1.0, 1.0, 1e-9, 1e-6],
+                        dense_output=True, args=(u,))
+        v_end = u * sol.sol(np.linspace(0.06, 0.12, 20))[1]
+        np.testing.assert_allclose(v_end, want, rtol=1e-3)
+        assert want < bound
+        assert np.abs(sol.y[1]).max() <= ESTIMATOR_MARGIN * bound
+    if ar < 1.0:  # a symmetric valve extends a single rod faster than it retracts it
+        assert cap[1] < cap[0]
