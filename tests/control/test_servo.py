@@ -74,3 +74,59 @@ def test_hold_on_typical_bench_is_stable():
                  plant_params=BenchParams.typical_bench())
     assert not r.metrics["diverged"]
     assert r.metrics["static_error_m"] < 1e-3
+
+
+@pytest.mark.parametrize("ar", [1.0, 0.6, 0.5])
+def test_single_rod_velocity_gains_are_the_no_load_speeds(ar):
+    """Issue 19: on a single rod the defaults are the model's steady no-load speed per unit u
+    each way (module docstring); the double rod keeps b0 / a2 both ways; a given K_vu is
+    used both ways unless K_vu_ret is given too."""
+    mp = design_params(BenchParams(area_ratio=ar))
+    law = Servo(model=mp)
+    if ar == 1.0:
+        lm = linearize(mp)
+        assert law.K_vu == law.K_vu_ret == lm.b0 / lm.a2
+    else:
+        assert (law.K_vu, law.K_vu_ret) == mp.velocity_capacity()
+        assert law.K_vu_ret < law.K_vu  # a symmetric valve retracts a single rod slower
+    assert Servo(K_vu=0.4, model=mp).K_vu_ret == 0.4
+    assert Servo(K_vu=0.4, K_vu_ret=0.3, model=mp).gains_array()[-1] == 0.3
+    with pytest.raises(ValueError, match="K_vu_ret"):
+        Servo(K_vu_ret=0.0)
+
+
+@pytest.mark.parametrize("ar", [0.6, 0.5])
+def test_single_rod_steady_speed_is_linear_in_u_each_way(ar):
+    """The plant itself (no friction) at constant openings from rest: the steady speed is
+    u K_vu extending and u K_vu_ret retracting to 0.1 % (the pressures the force balance
+    sets do not depend on u), the premise of the feedforward v_d / K_vu."""
+    from scipy.integrate import solve_ivp
+
+    from ehservo.plant import rest_state, rhs_scalar
+
+    P = BenchParams(area_ratio=ar, F_C=0.0, F_S=0.0, b=0.0)
+    law = Servo(K=1.0, model=P)  # K: any (a1 = 0 without damping); only K_vu's are used
+    p = P.to_array()
+    for u in (0.5, 0.2, -0.2, -0.5):
+        sol = solve_ivp(lambda t, x, uu: rhs_scalar(*x, uu, p), (0.0, 0.15),
+                        rest_state(P, -0.08 if u > 0 else 0.08), method="LSODA", rtol=1e-9,
+                        atol=[1e-9, 1e-9, 1.0, 1.0, 1e-9, 1e-6], dense_output=True, args=(u,))
+        v = sol.sol(np.linspace(0.1, 0.15, 20))[1]
+        np.testing.assert_allclose(v, u * (law.K_vu if u > 0 else law.K_vu_ret), rtol=1e-3)
+
+
+def test_single_rod_sine_feedforward_gains():
+    """The paper's sine on the ideal bench as a 0.6 single rod (design model = bench): the
+    direction's no-load speeds as velocity gains track it over 10x better (RMS) than the
+    double rod's single gain b0 / a2, which is not the single rod's steady velocity gain
+    (measured: 32 um against 1.33 mm RMS; the double rod: 16 um)."""
+    from ehservo.trajectories import PAPER_SINE_AMPLITUDE, PAPER_SINE_FREQUENCY
+
+    sine = Sine(PAPER_SINE_AMPLITUDE, PAPER_SINE_FREQUENCY, phase=-math.pi / 2, duration=4.0)
+    P = BenchParams(area_ratio=0.6)
+    mp = design_params(P)
+    lm = linearize(mp)
+    m = [simulate(sine, "servo", "ard", plant_params=P, model_params=mp, seed=0,
+                  controller_options=o, metrics_from=0.5).metrics
+         for o in ({}, {"K_vu": lm.b0 / lm.a2})]
+    assert m[1]["rms_error_m"] > 10.0 * m[0]["rms_error_m"], m

@@ -21,6 +21,9 @@ CASES = {
     "servo": (dict(controller="servo"), lambda: Servo()),
     "servo_tuned": (dict(controller="servo", options={"K": 40.0, "T_ff": 1e-3, "u_e": 0.01}),
                     lambda: Servo(K=40.0, T_ff=1e-3, u_e=0.01)),
+    # single rod (issue 19): the velocity gain differs by direction (K_vu, K_vu_ret)
+    "servo_single_rod": (dict(controller="servo", options={"area_ratio": 0.6}),
+                         lambda: Servo(model=design_params().replace(area_ratio=0.6))),
     "adaptive_robust": (dict(controller="adaptive_robust"), lambda: AdaptiveRobust()),
     "adaptive_robust_tuned": (
         dict(controller="adaptive_robust",

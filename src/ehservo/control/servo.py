@@ -4,9 +4,10 @@ feedback, no pressure sensors). A fair baseline for the model-based laws.
 
 Law (u normalised, saturated to [-1, 1])::
 
-    u = u_e + (K (y_d - y) + v_d + T_ff a_d) / K_vu
+    u = u_e + n / K_vu   (n >= 0),   u = u_e + n / K_vu_ret   (n < 0),
+    n = K (y_d - y) + v_d + T_ff a_d
 
-with y, y_d [m], v_d [m/s], a_d [m/s^2].
+with y, y_d [m], v_d [m/s], a_d [m/s^2] (one K_vu for a double rod: K_vu_ret = K_vu).
 
 Where the numbers come from (the linearised design model at y0, states [y, v, a],
 :func:`ehservo.plant.linearize`): ``y''' = -a1 y'' - a2 y' + b0 u``, i.e. the velocity
@@ -16,6 +17,19 @@ velocity gain (0.50 m/s on the paper bench); the 1 kHz spool adds a lag
 ``2 zeta_v / omega_v`` [s]. The feedforward inverts that first-order part:
 ``T_ff = a1 / a2 + 2 zeta_v / omega_v`` (2.4e-4 s on the paper bench), so the position loop
 only corrects what the feedforward misses.
+
+Single rod (``area_ratio`` alpha != 1, docs/single-rod.md): the valve's steady velocity per
+unit u differs by direction and is NOT ``b0 / a2`` (the [y, v, a] model projects the two
+chambers on the load force; at steady speed both flows must match ``A1 v`` and ``A2 v``,
+which sets the pressures instead). At opening u > 0, ``A1 v = R_tot u sqrt(pP - p1)``,
+``A2 v = R_tot u sqrt(p2 - pT)`` and ``A1 p1 - A2 p2 = -M g_y`` give the pressures
+independent of u and ``v = u R_tot sqrt((A1 pP - A2 pT + M g_y) / (A1^3 + A2^3))``; at
+u < 0, ``|v| = |u| R_tot sqrt((A2 pP - A1 pT - M g_y) / (A1^3 + A2^3))``
+(:meth:`ehservo.plant.BenchParams.velocity_capacity`): linear in u each way, so the
+defaults are ``K_vu, K_vu_ret = velocity_capacity()`` of the model (0.646 and 0.501 m/s at
+area ratio 0.6 on the paper bench, where ``b0 / a2`` gives 0.697 and 0.540). The double rod
+keeps ``b0 / a2`` both ways (equal to the extending no-load speed; gravity makes the
+retracting one 0.7 % higher on the paper bench).
 
 Gain rule: with the loop ``K / (s (s^2 / w_h^2 + 2 zeta_h s / w_h + 1))`` (``w_h^2 = a2``,
 ``2 zeta_h w_h = a1``) the return difference at the hydraulic resonance is
@@ -42,8 +56,9 @@ from .registry import register_controller
 
 __all__ = ["SERVO_GAINS_LAYOUT", "Servo"]
 
-#: Layout of the servo ``gains`` array: K [1/s], K_vu [m/s], T_ff [s], u_e [-].
-SERVO_GAINS_LAYOUT = ("K", "K_vu", "T_ff", "u_e")
+#: Layout of the servo ``gains`` array: K [1/s], K_vu [m/s], T_ff [s], u_e [-], K_vu_ret
+#: [m/s] (the velocity gain for a negative command, retracting).
+SERVO_GAINS_LAYOUT = ("K", "K_vu", "T_ff", "u_e", "K_vu_ret")
 #: index of each gain in the array (``gains[G.K]``)
 G = IntEnum("G", SERVO_GAINS_LAYOUT, start=0)
 
@@ -64,15 +79,16 @@ def servo_u(yd, vd, ad, jd, y, gains):
         Reference jerk [m/s^3] (unused; the common signature).
     y : float
         Measured position [m].
-    gains : numpy.ndarray, shape (4,)
-        ``[K, K_vu, T_ff, u_e]`` (:data:`SERVO_GAINS_LAYOUT`) [1/s, m/s, s, -].
+    gains : numpy.ndarray, shape (5,)
+        ``[K, K_vu, T_ff, u_e, K_vu_ret]`` (:data:`SERVO_GAINS_LAYOUT`) [1/s, m/s, s, -, m/s].
 
     Returns
     -------
     float
         Valve input u in [-1, 1] (0 if not finite).
     """
-    u = gains[G.u_e] + (gains[G.K] * (yd - y) + vd + gains[G.T_ff] * ad) / gains[G.K_vu]
+    n = gains[G.K] * (yd - y) + vd + gains[G.T_ff] * ad
+    u = gains[G.u_e] + n / (gains[G.K_vu] if n >= 0.0 else gains[G.K_vu_ret])
     if not math.isfinite(u):
         return 0.0
     return min(max(u, -1.0), 1.0)
@@ -96,13 +112,17 @@ class Servo:
     K : float or None
         Position-loop gain [1/s], > 0; None: ``a1 / 2`` of the design model (the rule).
     K_vu : float or None
-        Velocity gain of the valve [m/s per unit u], > 0; None: ``b0 / a2`` of the model.
+        Velocity gain of the valve [m/s per unit u], > 0 (extending, for n >= 0); None:
+        ``b0 / a2`` of the model, or its ``velocity_capacity()[0]`` for a single rod.
     T_ff : float or None
         Acceleration-feedforward time [s], >= 0; None: ``a1 / a2 + 2 zeta_v / omega_v``.
     u_e : float or None
         Input at rest [-], |u_e| <= 1; None: the model's ``u_op``.
     y0 : float
         Linearisation point [m] of the defaults.
+    K_vu_ret : float or None
+        Velocity gain retracting (n < 0) [m/s per unit u], > 0; None: ``K_vu`` for a double
+        rod or when ``K_vu`` is given, the model's ``velocity_capacity()[1]`` for a single rod.
     model : BenchParams or None
         The design model; None gives :func:`ehservo.control.design_params`.
     """
@@ -112,6 +132,7 @@ class Servo:
     T_ff: float | None = None
     u_e: float | None = None
     y0: float = 0.0
+    K_vu_ret: float | None = None
     model: BenchParams | None = field(default=None, repr=False)
 
     def __post_init__(self):
@@ -125,18 +146,26 @@ class Servo:
         mp = self.model
         defaults = {"K": 0.5 * lm.a1, "K_vu": lm.b0 / lm.a2,
                     "T_ff": lm.a1 / lm.a2 + 2.0 * mp.zeta_v / mp.omega_v, "u_e": lm.u_op}
+        if mp.area_ratio != 1.0:  # single rod: the steady speed per unit u, each way
+            defaults["K_vu"], k_ret = mp.velocity_capacity()
+        user_kvu = self.K_vu is not None
         for name, value in defaults.items():
             if getattr(self, name) is None:
                 object.__setattr__(self, name, float(value))
+        if self.K_vu_ret is None:
+            single = mp.area_ratio != 1.0 and not user_kvu
+            object.__setattr__(self, "K_vu_ret", float(k_ret) if single else self.K_vu)
         _positive("K", self.K)
         _positive("K_vu", self.K_vu)
+        _positive("K_vu_ret", self.K_vu_ret)
         _positive("T_ff", self.T_ff, strict=False)
         if not (isinstance(self.u_e, (int, float)) and abs(self.u_e) <= 1):
             raise ValueError(f"Servo.u_e must be in [-1, 1], got {self.u_e!r}")
 
     def gains_array(self):
-        """``[K, K_vu, T_ff, u_e]`` as float64 (:data:`SERVO_GAINS_LAYOUT`)."""
-        return np.array([self.K, self.K_vu, self.T_ff, self.u_e], dtype=np.float64)
+        """``[K, K_vu, T_ff, u_e, K_vu_ret]`` as float64 (:data:`SERVO_GAINS_LAYOUT`)."""
+        return np.array([self.K, self.K_vu, self.T_ff, self.u_e, self.K_vu_ret],
+                        dtype=np.float64)
 
     def model_array(self):
         """The design-model parameter array (``self.model.to_array()``)."""

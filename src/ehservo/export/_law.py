@@ -459,12 +459,17 @@ def _servo(law: Servo, precision, meta):
     params = [CField("K", law.K, "position-loop gain [1/s], > 0"),
               CField("K_vu", law.K_vu, "valve velocity gain [m/s per unit u], > 0"),
               CField("T_ff", law.T_ff, "acceleration-feedforward time [s], >= 0"),
-              CField("u_e", law.u_e, "input at rest [-], |u_e| <= 1")]
+              CField("u_e", law.u_e, "input at rest [-], |u_e| <= 1"),
+              CField("K_vu_ret", law.K_vu_ret,
+                     "valve velocity gain retracting (n < 0) [m/s per unit u], > 0")]
     checks = """    if (!(isfinite(p->K) && p->K > RL(0.0))) {
         return "K must be finite and > 0";
     }
     if (!(isfinite(p->K_vu) && p->K_vu > RL(0.0))) {
         return "K_vu must be finite and > 0";
+    }
+    if (!(isfinite(p->K_vu_ret) && p->K_vu_ret > RL(0.0))) {
+        return "K_vu_ret must be finite and > 0";
     }
     if (!(isfinite(p->T_ff) && p->T_ff >= RL(0.0))) {
         return "T_ff must be finite and >= 0";
@@ -473,7 +478,7 @@ def _servo(law: Servo, precision, meta):
         return "u_e must be in [-1, 1]";
     }"""
     T = "ehservo_servo_real"
-    body = f"""    {T} u;
+    body = f"""    {T} u, n;
     (void)j_d;
     (void)v_hat;
     (void)a_hat;
@@ -481,7 +486,8 @@ def _servo(law: Servo, precision, meta):
     (void)p2;
     (void)pP;
     (void)pT;
-    u = p->u_e + (p->K * (y_d - y) + v_d + p->T_ff * a_d) / p->K_vu;"""
+    n = p->K * (y_d - y) + v_d + p->T_ff * a_d;
+    u = p->u_e + n / (n >= RL(0.0) ? p->K_vu : p->K_vu_ret);"""
     doc = ("Servo position controller: proportional position loop plus velocity and\n"
            "acceleration feedforward from the reference, position sensor only.\n"
            "Mirrors ehservo.control.servo.servo_u operation by operation; the estimates and\n"
