@@ -262,3 +262,19 @@ def test_run_command_writes_the_estimates(tmp_path):
           str(out)], prog_name="ehservo", standalone_mode=False)
     header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
     assert header[-2:] == ["R_scale [-]", "u_offset [-]"]
+
+
+def test_single_rod_sine_within_twice_the_double_rod():
+    """Issue 19's tracking criterion for the adaptive law: the typical bench as a 0.6 single
+    rod (design model from that bench) tracks the paper's sine within 2x the double rod's RMS
+    and max errors (measured, ARD, seed 0, from t = 0.5 s: RMS 18.5 um against 17.9 um, max
+    41.6 um against 37.1 um)."""
+    sine = Sine(0.05, 0.5, phase=-math.pi / 2, duration=4.0)
+    m = {}
+    for ar in (1.0, 0.6):
+        P = BenchParams.typical_bench(area_ratio=ar)
+        m[ar] = simulate(sine, "adaptive_robust", "ard", plant_params=P,
+                         model_params=design_params(P), seed=0, metrics_from=0.5).metrics
+    assert not m[0.6]["diverged"]
+    for k in ("rms_error_m", "max_abs_error_m"):
+        assert m[0.6][k] <= 2.0 * m[1.0][k], (k, m)
