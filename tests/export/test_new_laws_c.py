@@ -21,6 +21,9 @@ CASES = {
     "servo": (dict(controller="servo"), lambda: Servo()),
     "servo_tuned": (dict(controller="servo", options={"K": 40.0, "T_ff": 1e-3, "u_e": 0.01}),
                     lambda: Servo(K=40.0, T_ff=1e-3, u_e=0.01)),
+    # single rod (issue 19): the velocity gain differs by direction (K_vu, K_vu_ret)
+    "servo_single_rod": (dict(controller="servo", options={"area_ratio": 0.6}),
+                         lambda: Servo(model=design_params().replace(area_ratio=0.6))),
     "adaptive_robust": (dict(controller="adaptive_robust"), lambda: AdaptiveRobust()),
     "adaptive_robust_tuned": (
         dict(controller="adaptive_robust",
@@ -29,6 +32,10 @@ CASES = {
         lambda: AdaptiveRobust(gamma_R=8e4, gamma_d=2e3, tuning="e3", f_tau=50.0, eps_r=1e9,
                                R_scale0=1.1, u_offset0=0.005,
                                model=design_params().replace(**MISMATCH))),
+    # single rod (issue 19): f3, g3, the stiffness and the floor's g_nom take area_ratio
+    "adaptive_robust_single_rod": (
+        dict(controller="adaptive_robust", options={"area_ratio": 0.6, "eps_g": 0.5}),
+        lambda: AdaptiveRobust(eps_g=0.5, model=design_params().replace(area_ratio=0.6))),
 }
 
 
