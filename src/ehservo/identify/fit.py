@@ -96,6 +96,25 @@ def _columns(log):
     return out, dt
 
 
+def _check_against(d, kn):
+    """The log in the bench's units and convention: the position within the stroke (from
+    mid-stroke, as ``BenchParams``), each pressure's median between the plant's floor
+    ``p_min`` and the supply ``pP`` (absolute Pa). A log from one end of the stroke, in mm or
+    in bar would otherwise be fitted into a nonsense bench."""
+    half = 0.5 * kn.l
+    peak = float(np.max(np.abs(d["y"])))
+    if peak > half + 0.01 * kn.l:
+        raise ValueError(f"log column 'y' reaches |y| = {peak:.4g} m, beyond the stroke "
+                         f"(+-{half:.4g} m from mid-stroke, known l = {kn.l:g} m): the "
+                         "position must be in m from mid-stroke (not from one end, not in mm)")
+    for name in ("p1", "p2"):
+        med = float(np.median(d[name]))
+        if not kn.p_min <= med <= kn.pP:
+            raise ValueError(f"log column {name!r} has a median of {med:.4g}, outside "
+                             f"[{kn.p_min:g}, {kn.pP:g}] Pa (known p_min .. pP): the "
+                             "pressures must be absolute, in Pa (not bar, not gauge)")
+
+
 def _known(known):
     if known is None:
         return BenchParams()
@@ -351,6 +370,7 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.1, burn_in=0.02, max_nfev=40,
 
     d, dt = _columns(log)
     kn = _known(known)
+    _check_against(d, kn)
     fit = tuple(fit)
     bad = [f for f in fit if f not in FITTABLE]
     if bad or not fit:
