@@ -49,3 +49,85 @@ def test_identify_cli_position_beyond_the_stroke_exit_2_nothing_written(tmp_path
     assert "'y' (--y)" in r.output and "mid-stroke" in r.output
     assert "Traceback" not in r.output
     assert not out.exists()
+
+
+# ---- export-fmu: the FMUs refuse what simulate and the Python classes refuse ---------------
+
+@pytest.fixture(scope="module")
+def fmu_dir(tmp_path_factory):
+    pytest.importorskip("fmpy")
+    from ehservo.export import export_fmu
+
+    root = tmp_path_factory.mktemp("review_fmus")
+    return {"ard": export_fmu(root / "ard", method="ard").path,
+            "central": export_fmu(root / "central", method="central", fmi_version=2).path,
+            "law": export_fmu(root / "law", controller="backstepping", method="ard").path,
+            "plant": export_fmu(root / "plant", plant=True).path}
+
+
+def _slave(path, **start):
+    from ehservo.export.cosim import FmuSlave
+
+    return FmuSlave(path, start=start)
+
+
+def test_fmu_ard_refuses_input_beyond_its_range(fmu_dir):
+    """Before: y = 1e308 after zeros gave NaN estimates with status OK from then on, where
+    ``ARD`` refuses |x| > 1e150 (and export-c's filter exits 2)."""
+    from fmpy.fmi1 import FMICallException
+
+    sl = _slave(fmu_dir["ard"])
+    try:
+        for k in range(5):
+            sl.set({"y": 0.0})
+            sl.step(k * 1e-3, 1e-3)
+        sl.set({"y": 1e308})
+        with pytest.raises(FMICallException):
+            sl.step(5e-3, 1e-3)
+    finally:
+        sl.close()
+
+
+def test_fmu_differentiator_estimates_that_overflow_are_an_error(fmu_dir):
+    """Before: the central difference of 0 then 1.7e308 returned inf / NaN with status OK."""
+    from fmpy.fmi1 import FMICallException
+
+    sl = _slave(fmu_dir["central"])
+    try:
+        sl.set({"y": -1.7e308})
+        sl.step(0.0, 1e-3)
+        sl.set({"y": 1.7e308})
+        with pytest.raises(FMICallException):
+            for k in range(1, 4):
+                sl.step(k * 1e-3, 1e-3)
+        assert np.isfinite(sl.get(["y_hat"])[0])
+    finally:
+        sl.close()
+
+
+@pytest.mark.parametrize("start", [{"plant.y0": 10.0}, {"plant.y0": -0.2},
+                                   {"plant.n_sub": 10**9}])
+def test_fmu_plant_refuses_y0_beyond_the_stroke_and_unbounded_n_sub(fmu_dir, start):
+    """Before: y0 = 10 m started the piston 10 m out (it shot to the end stop at 67 m/s,
+    status OK), and n_sub = 1e9 hung the first doStep; simulate refuses both."""
+    from fmpy.fmi1 import FMICallException
+
+    with pytest.raises(FMICallException):
+        _slave(fmu_dir["plant"], **start).close()
+
+
+@pytest.mark.parametrize("kw, match", [({"y0": 0.2}, "stroke"), ({"n_sub": 10**9}, "n_sub")])
+def test_export_fmu_plant_refuses_y0_beyond_the_stroke_and_n_sub(tmp_path, kw, match):
+    from ehservo.export import export_fmu
+
+    with pytest.raises(ValueError, match=match):
+        export_fmu(tmp_path / "p", plant=True, **kw)
+    assert not (tmp_path / "p").exists()
+
+
+def test_cli_export_fmu_y0_beyond_the_stroke_exit_2(tmp_path):
+    out = tmp_path / "p"
+    r = CliRunner().invoke(main, ["export-fmu", "--plant", "--y0", "0.5", "--out", str(out)])
+    assert r.exit_code == 2, r.output
+    assert "stroke" in r.output and "Traceback" not in r.output
+    assert not out.exists()

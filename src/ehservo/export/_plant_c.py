@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import fields
 
+from ..checks import MAX_SUBSTEPS
 from ..plant import BenchParams
 from ._common import CField, CModule, banner, initialiser, struct_fields
 
@@ -282,7 +283,9 @@ void ehservo_plant_rest(const ehservo_plant_params *p, double y, double x[6])
 int ehservo_plant_init(ehservo_plant_state *s, const ehservo_plant_params *p, double y0,
                        int n_sub)
 {
-    if (ehservo_plant_check(p) != NULL || n_sub < 1 || !isfinite(y0)) {
+    /* n_sub at most ehservo.checks.MAX_SUBSTEPS; y0 within the stroke, as simulate */
+    if (ehservo_plant_check(p) != NULL || n_sub < 1 || n_sub > EHSERVO_PLANT_MAX_SUBSTEPS
+            || !isfinite(y0) || fabs(y0) > 0.5 * p->l) {
         return -1;
     }
     s->p = *p;
@@ -324,6 +327,8 @@ typedef struct {{
 }} {st}_params;
 
 #define EHSERVO_PLANT_PARAMS_DEFAULT {initialiser(params, 'double')}
+/* most RK4 sub-steps per advance() accepted by init() (ehservo.checks.MAX_SUBSTEPS) */
+#define EHSERVO_PLANT_MAX_SUBSTEPS {MAX_SUBSTEPS}
 
 typedef struct {{
     {st}_params p;

@@ -12,6 +12,11 @@ sample: a differentiator's estimates of the sample y(t), a law's u(t) -- so a ma
 sets the inputs, steps and reads the outputs at each point gets simulate()'s data flow. A
 differentiator (and a law with one inside) steps by its sampling period dt only. Outputs
 read before the first step are 0, except the plant's (its initial state).
+
+Errors. What the Python objects refuse, the FMU refuses with an error status and a logged
+message: an ARD / auto input beyond their ``X_MAX`` (1e150), estimates or a law output that
+left the floating-point range (``DivergedError``), a plant ``y0`` beyond the stroke or
+``n_sub`` above ``ehservo.checks.MAX_SUBSTEPS``; a non-finite input is refused when set.
 """
 
 from __future__ import annotations
@@ -27,10 +32,12 @@ import zipfile
 from dataclasses import dataclass, fields
 from pathlib import Path
 
+from ..checks import MAX_SUBSTEPS, check_integer
 from ..plant import BenchParams
 from ..plant.integrate import DEFAULT_SUBSTEPS
 from ._build import find_compiler
 from ._common import banner
+from ._diff_base import INPUT_MAX
 from ._fmi import (
     HEADERS,
     FmuSpec,
@@ -145,7 +152,19 @@ def _diff_spec(mod, dt, with_outputs=True):
     init = (f"    if ({st}_init(&m->ds, &m->dp) != 0) {{\n"
             f"        const char *msg = {st}_check(&m->dp);\n"
             "        return msg != NULL ? msg : \"init failed\";\n    }\n    return NULL;")
-    return vars_, io, members, init, f"    {st}_step(&m->ds, m->in_y, m->out);"
+    # out-of-range input and estimates that left the floating-point range are errors of the
+    # step (as the Python class refuses them, and as the filter of export-c exits 2 / 3)
+    bound = INPUT_MAX.get(mod.name)
+    step = "" if bound is None else (
+        f"    if (fabs(m->in_y) > {bound!r}) {{\n"
+        f"        return \"input y: |y| exceeds {bound:g}, the largest magnitude {mod.name} "
+        "handles exactly (it squares its innovations); rescale the signal\";\n    }\n")
+    finite = " && ".join(f"isfinite(m->out[{i}])" for i in range(mod.n_out))
+    step += (f"    {st}_step(&m->ds, m->in_y, m->out);\n"
+             f"    if (!({finite})) {{\n"
+             "        return \"diverged: the estimates left the floating-point range\";\n"
+             "    }")
+    return vars_, io, members, init, step
 
 
 def _law_spec(mod, v_hat, a_hat):
@@ -160,7 +179,10 @@ def _law_spec(mod, v_hat, a_hat):
                + "    double u;")
     init = (f"    {{\n        const char *msg = {st}_check(&m->lp);\n"
             "        if (msg != NULL) {\n            return msg;\n        }\n    }")
-    step = f"    m->u = {st}_u(&m->lp, {args});"
+    step = (f"    m->u = {st}_u(&m->lp, {args});\n"
+            "    if (!isfinite(m->u)) {\n"
+            "        return \"diverged: the law's output u is not finite (check its inputs)\";"
+            "\n    }")
     return vars_, io, members, init, step
 
 
@@ -186,7 +208,8 @@ def _plant_spec(plant: BenchParams, y0: float, n_sub: int, meta):
                "    int n_sub;\n    double in_u;\n    double out[5];")
     init = ("    if (ehservo_plant_init(&m->ps, &m->pp, m->y0, m->n_sub) != 0) {\n"
             "        const char *msg = ehservo_plant_check(&m->pp);\n"
-            "        return msg != NULL ? msg : \"n_sub must be >= 1 and y0 finite\";\n"
+            "        return msg != NULL ? msg : \"n_sub must be in 1 .. "
+            f"{MAX_SUBSTEPS} and y0 within the stroke (|y0| <= l / 2)\";\n"
             "    }\n    return NULL;")
     outputs = """    {
         double dx[6];
@@ -301,10 +324,12 @@ def export_fmu(out, *, method=None, controller=None, plant=None, dt: float = 1e-
         bench = BenchParams() if plant is True else plant
         if not isinstance(bench, BenchParams):
             raise TypeError(f"plant must be a BenchParams or True, got {type(plant).__name__}")
-        if not (isinstance(y0, int | float) and math.isfinite(y0)):
+        if isinstance(y0, bool) or not (isinstance(y0, int | float) and math.isfinite(y0)):
             raise ValueError(f"y0 must be a finite position [m], got {y0!r}")
-        if isinstance(n_sub, bool) or not isinstance(n_sub, int) or n_sub < 1:
-            raise ValueError(f"n_sub must be an integer >= 1, got {n_sub!r}")
+        if abs(y0) > 0.5 * bench.l:
+            raise ValueError(f"y0 = {y0:g} m is beyond the stroke: the end stops are at "
+                             f"+-{0.5 * bench.l:g} m (plant l / 2) from mid-stroke")
+        n_sub = check_integer("n_sub", n_sub, minimum=1, maximum=MAX_SUBSTEPS)
         meta = {"command": cmd, "precision": "double", "options": {"y0": y0, "n_sub": n_sub}}
         mod, pvars, io, members, init, step, outputs = _plant_spec(bench, y0, n_sub, meta)
         mods, kind, ident, step_size = [mod], "plant", "ehservo_plant", None
