@@ -131,3 +131,20 @@ def test_cli_export_fmu_y0_beyond_the_stroke_exit_2(tmp_path):
     assert r.exit_code == 2, r.output
     assert "stroke" in r.output and "Traceback" not in r.output
     assert not out.exists()
+
+
+# ---- export-c: the printed build hint is safe to paste into a shell ------------------------
+
+def test_export_c_build_hint_is_shell_quoted(tmp_path):
+    """Before: ``--out $'d\\nall: ; touch PWNED\\n#'`` printed ``build: make -C d`` and then a
+    line ``all: ; touch PWNED``: pasting the hint into a shell ran ``touch PWNED``."""
+    import shlex
+
+    out = tmp_path / "d\nall: ; touch PWNED\n#"
+    r = CliRunner().invoke(main, ["export-c", "-m", "central", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    hint = r.output[r.output.index("build: "):]
+    cmd = hint[len("build: "):hint.index("   then: ")]
+    assert shlex.split(cmd) == ["make", "-C", str(out)]
+    then = hint[hint.index("then: ") + 6:hint.index(" < in.txt")]
+    assert shlex.split(then) == [str(out / "ehservo_central_filter")]

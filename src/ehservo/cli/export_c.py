@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shlex
 from pathlib import Path
 
 import click
@@ -122,5 +123,7 @@ def export_c_command(method, controller, dt, order, lipschitz, options, single, 
         io = f"one sample per line in, {res.n_out} estimates per line out"
     else:
         io = f"one line of {' '.join(LAW_INPUTS)} in, u out"
-    con.print(f"build: make -C {out}   then: {out}/{res.filter_name} < in.txt > out.txt "
-              f"({io})")
+    # shell-quoted: the hint is meant to be pasted into a shell (a newline or a glob in
+    # --out must not run or expand there)
+    con.print(f"build: make -C {shlex.quote(str(out))}   then: "
+              f"{shlex.quote(str(Path(out) / res.filter_name))} < in.txt > out.txt ({io})")
