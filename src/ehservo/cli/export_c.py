@@ -100,7 +100,6 @@ def export_c_command(method, controller, dt, order, lipschitz, options, single, 
     if single:
         parts.append("--float")
     parts += ["--out", str(out)]
-    import shlex
 
     try:
         res = export_c(out, method=method.lower() if method else None,
