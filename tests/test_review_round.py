@@ -148,3 +148,23 @@ def test_export_c_build_hint_is_shell_quoted(tmp_path):
     assert shlex.split(cmd) == ["make", "-C", str(out)]
     then = hint[hint.index("then: ") + 6:hint.index(" < in.txt")]
     assert shlex.split(then) == [str(out / "ehservo_central_filter")]
+
+
+# ---- the library names the argument ------------------------------------------------------
+
+def test_tabulated_names_a_non_numeric_argument():
+    from ehservo.trajectories import Tabulated
+
+    with pytest.raises(TypeError, match=r"Tabulated\.y must be an array of numbers"):
+        Tabulated(np.arange(10) * 1e-3, ["a"] * 10)
+
+
+@pytest.mark.parametrize("out", [None, ""])
+def test_export_fmu_names_a_missing_out(out):
+    """Before: out=None gave 'expected str, bytes or os.PathLike object' (after generating
+    the C); now the folder is checked first and named."""
+    from ehservo.io.atomic import OutputPathError
+    from ehservo.export import export_fmu
+
+    with pytest.raises(OutputPathError, match="out"):
+        export_fmu(out, method="central")

@@ -322,8 +322,14 @@ class Tabulated(_Trajectory):
 
     def __init__(self, t, y, *, smoothing=0.0, params=None, margin=0.005,
                  velocity_fraction=0.9, check=True):
-        t = np.asarray(t, dtype=np.float64)
-        y = np.asarray(y, dtype=np.float64)
+        arrays = {}
+        for name, val in (("t", t), ("y", y)):
+            try:
+                arrays[name] = np.asarray(val, dtype=np.float64)
+            except (TypeError, ValueError) as exc:
+                raise TypeError(f"Tabulated.{name} must be an array of numbers, got "
+                                f"{type(val).__name__} ({exc})") from None
+        t, y = arrays["t"], arrays["y"]
         for name, arr in (("t", t), ("y", y)):
             if arr.ndim != 1:
                 raise ValueError(f"Tabulated.{name} must be 1-D, got shape {arr.shape}")

@@ -309,6 +309,7 @@ def export_fmu(out, *, method=None, controller=None, plant=None, dt: float = 1e-
     RuntimeError
         if FMPy's FMI headers or a C compiler are missing or the build fails.
     """
+    _check_out(out)  # first: a bad folder costs no generation and no build
     if plant is False:
         plant = None
     if fmi_version not in FMI_VERSIONS or isinstance(fmi_version, bool):
