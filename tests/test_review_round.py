@@ -163,8 +163,8 @@ def test_tabulated_names_a_non_numeric_argument():
 def test_export_fmu_names_a_missing_out(out):
     """Before: out=None gave 'expected str, bytes or os.PathLike object' (after generating
     the C); now the folder is checked first and named."""
-    from ehservo.io.atomic import OutputPathError
     from ehservo.export import export_fmu
+    from ehservo.io.atomic import OutputPathError
 
     with pytest.raises(OutputPathError, match="out"):
         export_fmu(out, method="central")
