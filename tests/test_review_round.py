@@ -168,3 +168,29 @@ def test_export_fmu_names_a_missing_out(out):
 
     with pytest.raises(OutputPathError, match="out"):
         export_fmu(out, method="central")
+
+
+# ---- the delimited writer: the same numbers whichever formatter writes them ----------------
+
+def test_write_delimited_tiny_and_huge_values_are_12_digits_with_and_without_pyarrow(
+        monkeypatch):
+    """Before: with pyarrow, |v| < 1e-11 or >= 1e34 was written with 17 digits, without it
+    with 12 (numpy.savetxt "%.12g"): ``ehservo diff -o`` gave other numbers (e.g. an
+    acceleration of 1.3877787807814457e-17 against 1.38777878078e-17) by install."""
+    import io
+    import sys
+
+    from ehservo.io import writers as W
+
+    v = np.array([1.3877787807814457e-17, -7.0373523580699254e-12, 6.40422650443282e-30,
+                  -1.2654214710460525e35, 5e-324, 1.7976931348623157e308, 0.1, 1 / 3])
+    got = {}
+    for pyarrow in (True, False):
+        if not pyarrow:
+            monkeypatch.setitem(sys.modules, "pyarrow", None)
+        buf = io.BytesIO()
+        W.write_delimited(buf, ["x"], [v], ",")
+        got[pyarrow] = np.array([float(x) for x in buf.getvalue().decode().split()[1:]])
+    want = np.array([float(f"{x:.12g}") for x in v])
+    assert np.array_equal(got[False], want)
+    assert np.array_equal(got[True], want)

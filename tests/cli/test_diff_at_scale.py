@@ -29,7 +29,7 @@ def test_round_significant_is_what_12g_prints():
     assert inside.mean() > 0.9
     assert np.mean(r[inside] == ref[inside]) > 0.999  # all but ties of the binary value
     assert np.all(np.abs(r - v)[inside] <= 5.01e-12 * np.abs(v[inside]))
-    assert np.array_equal(r[~inside], v[~inside])  # written in full
+    assert np.array_equal(r[~inside], ref[~inside])  # through "%.12g" itself
     special = np.array([0.0, -0.0, np.nan, np.inf, -np.inf, 1e-300])
     out = W.round_significant(special)
     assert np.array_equal(out, special, equal_nan=True)

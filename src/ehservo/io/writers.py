@@ -128,7 +128,8 @@ def round_significant(v: np.ndarray, digits: int = DIGITS) -> np.ndarray:
     The scaled value ``rint(v * 10**k)`` is an exact integer and ``10**|k|`` an exact double
     (``|k| <= 22``), so the one division (or multiplication) is correctly rounded: the nearest
     double to the decimal. Values outside that range of exponents (``|v| < 1e-11`` or
-    ``>= 1e34``), zeros and non-finite values are left as they are (written in full).
+    ``>= 1e34``) go through ``"%.12g"`` itself (slower, but the written numbers do not depend
+    on which writer formats them); zeros and non-finite values are left as they are.
 
     Parameters
     ----------
@@ -153,7 +154,11 @@ def round_significant(v: np.ndarray, digits: int = DIGITS) -> np.ndarray:
     s = _EXACT[idx]  # 10**|k|, exact
     with np.errstate(over="ignore", invalid="ignore"):
         out = np.where(k >= 0, np.rint(v * s) / s, np.rint(v / s) * s)
-    return np.where(ok, out, v)
+    out = np.where(ok, out, v)
+    rest = np.flatnonzero(np.isfinite(a) & (a > 0) & ~ok)
+    if rest.size:
+        out[rest] = np.char.mod(f"%.{digits}g", v[rest]).astype(np.float64)
+    return out
 
 
 def write_delimited(fh, names, data, delim: str = ",") -> None:
