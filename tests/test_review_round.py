@@ -194,3 +194,17 @@ def test_write_delimited_tiny_and_huge_values_are_12_digits_with_and_without_pya
     want = np.array([float(f"{x:.12g}") for x in v])
     assert np.array_equal(got[False], want)
     assert np.array_equal(got[True], want)
+
+
+# ---- excite: --margin is in mm, and its messages say so ------------------------------------
+
+@pytest.mark.parametrize("margin, want", [("-5", "got -5 mm"), ("200", "[0, 165] mm"),
+                                          ("165", "--margin 165 mm leaves too little")])
+def test_excite_margin_messages_are_in_the_flags_unit(tmp_path, margin, want):
+    """Before: ``--margin -5`` said "must be in [0, 0.165], got -0.005" (metres for a flag in
+    mm) and ``--margin 165`` named chirp_amplitude, which has no flag."""
+    out = tmp_path / "plan.csv"
+    r = CliRunner().invoke(main, ["excite", "--margin", margin, "--out", str(out)])
+    assert r.exit_code == 2, r.output
+    assert want in r.output and "Traceback" not in r.output
+    assert not out.exists()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import click
@@ -39,10 +40,16 @@ def excite(out_path, params_path, f_fraction, margin, force):
         raise InputError(f"--params {params_path}: excite reads only [plant], got "
                          f"{sorted(extra)}")
     plant = _apply(BenchParams(), ov.get("plant", {}), f"--params {params_path} [plant]")
+    half_mm = 0.5e3 * plant.l
+    if not (math.isfinite(margin) and 0.0 <= margin <= half_mm):  # in the flag's unit, mm
+        raise InputError(f"--margin must be a finite distance in [0, {half_mm:g}] mm (half "
+                         f"the stroke l = {plant.l:g} m), got {margin:g} mm")
     try:
         plan = experiment(plant, f_fraction=f_fraction, margin=margin * 1e-3)
     except ValueError as exc:
-        msg = str(exc).replace("f_fraction", "--f-fraction").replace("margin", "--margin")
+        msg = str(exc).replace("f_fraction", "--f-fraction")
+        if "chirp_amplitude" in msg:  # no flag of its own: the margin left too little stroke
+            msg += f" (--margin {margin:g} mm leaves too little of the stroke: lower it)"
         raise InputError(msg) from None
     try:
         write_columns(out_path, plan.to_columns(), force=force, what="--out")
