@@ -208,3 +208,38 @@ def test_excite_margin_messages_are_in_the_flags_unit(tmp_path, margin, want):
     assert r.exit_code == 2, r.output
     assert want in r.output and "Traceback" not in r.output
     assert not out.exists()
+
+
+# ---- export-fmu: options that would be silently left out are refused -----------------------
+
+@pytest.mark.parametrize("args, flag", [
+    (["--plant", "--order", "3"], "--order"),
+    (["--plant", "--L", "5"], "--L"),
+    (["--controller", "backstepping", "--order", "1"], "--order"),
+    (["--controller", "backstepping", "-M", "gamma=2"], "--method-option"),
+])
+def test_export_fmu_refuses_options_it_would_ignore(tmp_path, args, flag):
+    """Before: each wrote an FMU, exit 0, without the option (no differentiator to take it)."""
+    out = tmp_path / "o"
+    r = CliRunner().invoke(main, ["export-fmu", *args, "--out", str(out)])
+    assert r.exit_code == 2, r.output
+    assert flag in r.output and "Traceback" not in r.output
+    assert not out.exists()
+
+
+def test_fmu_levant_whose_estimates_overflow_is_an_error(tmp_path):
+    """Levant with L = 1e300 diverges at its third sample (DivergedError in Python, exit 3
+    in export-c's filter); the FMU gave NaN with status OK before."""
+    pytest.importorskip("fmpy")
+    from fmpy.fmi1 import FMICallException
+
+    from ehservo.export import export_fmu
+
+    sl = _slave(export_fmu(tmp_path / "lv", method="levant", L=1e300).path)
+    try:
+        with pytest.raises(FMICallException):
+            for k in range(5):
+                sl.set({"y": 0.0})
+                sl.step(k * 1e-3, 1e-3)
+    finally:
+        sl.close()

@@ -72,6 +72,9 @@ def export_fmu_command(method, controller, plant, dt, order, lipschitz, options,
                          "or --plant")
     if dt is not None and method is None:
         raise InputError("--dt is the differentiator's sampling period: it needs --method")
+    for flag, val in (("--order", order), ("--L", lipschitz)):
+        if val is not None and method is None:  # else silently left out of the FMU
+            raise InputError(f"{flag} is an option of the differentiator: it needs --method")
     if dt is None:
         dt = 1e-3
     if not (math.isfinite(dt) and DT_RANGE[0] <= dt <= DT_RANGE[1]):
@@ -83,6 +86,9 @@ def export_fmu_command(method, controller, plant, dt, order, lipschitz, options,
     if method_options and controller is None:
         raise InputError("--method-option is for the differentiator inside a --controller "
                          "FMU; use -O for a --method FMU")
+    if method_options and method is None:
+        raise InputError("--method-option sets the differentiator inside the law: it needs "
+                         "--method (without it the law takes v_hat, a_hat as inputs)")
     if method is not None and get_method(method).needs_L and lipschitz is None \
             and "L" not in (mopts if controller else opts):
         raise InputError(f"--method {method} needs --L, a bound on |f^(order+1)| of the "
