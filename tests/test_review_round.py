@@ -243,3 +243,17 @@ def test_fmu_levant_whose_estimates_overflow_is_an_error(tmp_path):
                 sl.step(k * 1e-3, 1e-3)
     finally:
         sl.close()
+
+
+def test_identify_known_with_a_second_table_names_only_that_table(tmp_path):
+    """Before: [plant] beside [controller] said "unknown key(s) ['controller', 'plant']"."""
+    d = _log()
+    log = tmp_path / "log.csv"
+    write_columns(log, d)
+    kp = tmp_path / "known.toml"
+    kp.write_text("[plant]\nl = 0.33\n[controller]\nc1 = 40\n")
+    out = tmp_path / "out"
+    r = CliRunner().invoke(main, ["identify", str(log), "--known", str(kp), "--out", str(out)])
+    assert r.exit_code == 2, r.output
+    assert "['controller']" in r.output and "'plant'" not in r.output
+    assert not out.exists()

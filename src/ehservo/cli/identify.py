@@ -21,7 +21,11 @@ def _read_known(path: Path) -> dict:
         doc = read_toml(path)
     except SignalFileError as exc:
         raise InputError(f"--known {exc}") from None
-    if set(doc) == {"plant"} and isinstance(doc["plant"], dict):
+    if isinstance(doc.get("plant"), dict):
+        extra = sorted(set(doc) - {"plant"})
+        if extra:  # else 'plant' itself was reported as an unknown key
+            raise InputError(f"--known {path}: unknown key(s) {extra} beside the [plant] "
+                             "table (only [plant] is read: BenchParams fields)")
         doc = doc["plant"]
     names = {f.name for f in fields(BenchParams)}
     bad = sorted(set(doc) - names)
