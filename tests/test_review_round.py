@@ -257,3 +257,18 @@ def test_identify_known_with_a_second_table_names_only_that_table(tmp_path):
     assert r.exit_code == 2, r.output
     assert "['controller']" in r.output and "'plant'" not in r.output
     assert not out.exists()
+
+
+def test_export_fmu_does_not_write_through_a_symlink_at_its_temporary_name(tmp_path):
+    """Before: the FMU was first written to the fixed name ``.<name>.fmu.tmp`` in --out,
+    following a symlink there (here: over a file outside the folder)."""
+    from ehservo.export import export_fmu
+
+    out = tmp_path / "o"
+    out.mkdir()
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep")
+    (out / ".ehservo_central.fmu.tmp").symlink_to(victim)
+    res = export_fmu(out, method="central")
+    assert victim.read_text() == "keep"
+    assert res.path.is_file() and not res.path.is_symlink()

@@ -33,6 +33,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 from ..checks import MAX_SUBSTEPS, check_integer
+from ..io.atomic import atomic_file
 from ..plant import BenchParams
 from ..plant.integrate import DEFAULT_SUBSTEPS
 from ._build import find_compiler
@@ -462,9 +463,10 @@ def _write_fmu(out: Path, ident, kind, version, spec, token, files, sources, cmd
             for p in sorted(bdir.iterdir()):
                 zf.write(p, f"binaries/{bdir.name}/{p.name}")
         target.mkdir(exist_ok=True)
-        tmp_dest = target / f".{ident}.fmu.tmp"
-        tmp_dest.write_bytes(packed.read_bytes())
-        tmp_dest.replace(fmu_path)
+        # a fresh temporary name beside the FMU (a fixed one was followed if a symlink, and
+        # shared by two exports at once), renamed onto it when complete
+        with atomic_file(fmu_path, force=True, what="out") as tmp_dest:
+            tmp_dest.write_bytes(packed.read_bytes())
     return FmuResult(fmu_path, ident, kind, version, tuple(v.name for v in spec.variables))
 
 
