@@ -272,3 +272,65 @@ def test_export_fmu_does_not_write_through_a_symlink_at_its_temporary_name(tmp_p
     res = export_fmu(out, method="central")
     assert victim.read_text() == "keep"
     assert res.path.is_file() and not res.path.is_symlink()
+
+
+# ---- generated filters read decimal numbers only, as ehservo.io does ------------------------
+
+@pytest.mark.parametrize("kw, line", [({"method": "central"}, "0x10"),
+                                      ({"method": "ard"}, "0X1p3"),
+                                      ({"controller": "linear"}, " ".join(["0"] * 10 + ["0x1"]))])
+def test_generated_filter_refuses_hexadecimal_input(tmp_path, kw, line):
+    """Before: strtod read "0x10" as 16 (exit 0) where ehservo.io refuses the cell."""
+    import subprocess
+
+    from ehservo.export import compile_c, export_c
+    from ehservo.export._build import find_compiler
+
+    if find_compiler() is None:
+        pytest.skip("no C compiler on PATH")
+    res = export_c(tmp_path / "c", **kw)
+    exe = compile_c(res.out, res.name)
+    n = 1 if "method" in kw else 11
+    ok = subprocess.run([str(exe)], input=(" ".join(["0"] * n) + "\n").encode(),
+                        capture_output=True, timeout=60)
+    assert ok.returncode == 0, ok
+    p = subprocess.run([str(exe)], input=f"{' '.join(['0'] * n)}\n{line}\n".encode(),
+                       capture_output=True, timeout=60)
+    assert p.returncode == 2, p
+    assert b"stdin line 2" in p.stderr and b"hexadecimal" in p.stderr
+    assert len(p.stdout.splitlines()) == 1
+
+
+def test_export_fmu_without_fmpy_names_the_extra_exit_2(tmp_path, monkeypatch):
+    """Before: exit 1 with "pip install fmpy"; sweep and tune name their extra with exit 2."""
+    import sys
+
+    monkeypatch.setitem(sys.modules, "fmpy", None)
+    out = tmp_path / "o"
+    r = CliRunner().invoke(main, ["export-fmu", "--method", "central", "--out", str(out)])
+    assert r.exit_code == 2, r.output
+    assert 'pip install "ehservo[fmu]"' in r.output and "Traceback" not in r.output
+    assert not out.exists()
+
+
+def test_identify_fit_of_friction_alone_blames_the_flag_not_the_log(tmp_path):
+    d = _log()
+    log = tmp_path / "log.csv"
+    write_columns(log, d)
+    kp = tmp_path / "known.toml"
+    kp.write_text("[plant]\nl = 0.33\n")
+    out = tmp_path / "out"
+    r = CliRunner().invoke(main, ["identify", str(log), "--known", str(kp), "--out", str(out),
+                                  "--fit", "F_C"])
+    assert r.exit_code == 2, r.output
+    assert "--fit: fit needs at least one of R" in r.output and "LOG" not in r.output
+    assert not out.exists()
+
+
+def test_fit_names_given_twice_are_one_parameter():
+    """Before: fit=("R", "R") refined two copies of R (its interval came out wider than
+    with fit=("R",): -1.552e-07 .. 2.700e-07 against -1.501e-07 .. 2.648e-07)."""
+    twice = fit(_log(), BenchParams(), fit=("R", "R"), max_nfev=2)
+    once = fit(_log(), BenchParams(), fit=("R",), max_nfev=2)
+    assert list(twice.estimates) == ["R"]
+    assert twice.estimates == once.estimates and twice.intervals == once.intervals

@@ -64,6 +64,12 @@ def export_fmu_command(method, controller, plant, dt, order, lipschitz, options,
     from ..plant import BenchParams
 
     con = console()
+    import importlib.util
+
+    if importlib.util.find_spec("fmpy") is None:  # the fmu extra, as sweep names its own
+        raise InputError('ehservo export-fmu needs the fmu extra (missing: fmpy, whose FMI '
+                         'headers the FMU is built against); install it with: '
+                         'pip install "ehservo[fmu]"')
     if plant and (method or controller):
         raise InputError("--plant is an FMU of its own: give it without --method and "
                          "--controller")

@@ -87,6 +87,8 @@ def identify(log, known_path, out_dir, c_t, c_u, c_y, c_p1, c_p2, fit_names):
         res = fit(cols, known, fit=names)
     except ValueError as exc:
         msg = str(exc)
+        if msg.startswith("fit "):  # the --fit list, not the log
+            raise InputError(f"--fit: {msg}") from None
         for key, flag in flags.items():
             col = {"t": c_t, "u": c_u, "y": c_y, "p1": c_p1, "p2": c_p2}[key]
             msg = msg.replace(f"column {key!r}", f"column {col!r} ({flag})")

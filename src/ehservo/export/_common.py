@@ -369,6 +369,15 @@ static int read_numbers(const char *line, double *vals, int n, const char **why)
             *why = i == 0 ? "not a number" : "too few numbers on the line";
             return 1;
         }
+        {   /* decimal only, as ehservo.io reads: strtod also takes hex ("0x10" = 16) */
+            const char *q;
+            for (q = p; q < end; ++q) {
+                if (*q == 'x' || *q == 'X') {
+                    *why = "not a decimal number (hexadecimal is not read)";
+                    return 1;
+                }
+            }
+        }
         if (!isfinite(vals[i])) {
             *why = "not a finite number (NaN, inf or out of range): a sensor fault?";
             return 1;

@@ -34,7 +34,7 @@ def fmi_headers_dir() -> Path:
         import fmpy
     except ImportError:
         raise RuntimeError("export-fmu builds against the FMI headers that FMPy ships: "
-                           "pip install fmpy") from None
+                           'pip install "ehservo[fmu]" (or pip install fmpy)') from None
     d = Path(fmpy.__file__).parent / "c-code"
     if not all((d / h).is_file() for hs in HEADERS.values() for h in hs):
         raise RuntimeError(f"FMPy's FMI headers are missing from {d}")

@@ -371,7 +371,7 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.1, burn_in=0.02, max_nfev=40,
     d, dt = _columns(log)
     kn = _known(known)
     _check_against(d, kn)
-    fit = tuple(fit)
+    fit = tuple(dict.fromkeys(fit))  # a name given twice is one parameter, not two
     bad = [f for f in fit if f not in FITTABLE]
     if bad or not fit:
         raise ValueError(f"fit must name some of {list(FITTABLE)}, got {list(fit)}")
