@@ -334,3 +334,31 @@ def test_fit_names_given_twice_are_one_parameter():
     once = fit(_log(), BenchParams(), fit=("R",), max_nfev=2)
     assert list(twice.estimates) == ["R"]
     assert twice.estimates == once.estimates and twice.intervals == once.intervals
+
+
+def test_fmu_differentiator_dt_other_than_its_step_is_refused(fmu_dir):
+    """Before: the start value ard.dt = 0.002 was taken while the FMU steps by 0.001 s: the
+    velocity of a 0.1 m/s ramp came out 0.05 m/s, status OK."""
+    from fmpy.fmi1 import FMICallException
+
+    with pytest.raises(FMICallException):
+        _slave(fmu_dir["ard"], **{"ard.dt": 0.002}).close()
+    with pytest.raises(FMICallException):
+        _slave(fmu_dir["law"], **{"ard.dt": 0.002}).close()
+    sl = _slave(fmu_dir["ard"], **{"ard.dt": 1e-3})  # the exported value itself is fine
+    sl.close()
+
+
+@pytest.mark.parametrize("kw, exc, match", [
+    ({"dt": 0.0}, ValueError, "dt"), ({"dt": "1e-3"}, ValueError, "dt"),
+    ({"duration": float("nan")}, ValueError, "duration"),
+    ({"duration": 1e9}, ValueError, "duration"), ({"duration": -1.0}, ValueError, "duration"),
+])
+def test_cosimulate_checks_dt_and_duration(fmu_dir, kw, exc, match):
+    """Before: dt = 0 was a ZeroDivisionError, duration = 1e9 a MemoryError, NaN a
+    ValueError from numpy ("cannot convert float NaN to integer")."""
+    from ehservo.export import cosimulate
+    from ehservo.trajectories import Sine
+
+    with pytest.raises(exc, match=match):
+        cosimulate(fmu_dir["law"], fmu_dir["plant"], Sine(0.01, 1.0), **kw)

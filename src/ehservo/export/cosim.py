@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..checks import MAX_DURATION_S, check_dt, check_positive
 from ..plant import BenchParams, SensorParams, Sensors
 from ..plant.sensors import adc_quantise
 
@@ -123,7 +124,13 @@ def cosimulate(controller_fmu, plant_fmu, trajectory, *, duration=None, seed=0,
         [Pa] (the plant FMU's outputs), ``y_meas`` [m], ``u`` [-] and ``y_ref`` [m].
     """
     plant = BenchParams() if plant_params is None else plant_params
-    duration = float(trajectory.t_end if duration is None else duration)
+    dt = check_dt(dt)
+    if duration is None:
+        duration = trajectory.t_end
+    duration = check_positive("duration", duration)
+    if duration > MAX_DURATION_S:  # simulate's cap (the records grow with it)
+        raise ValueError(f"duration {duration:g} s is longer than {MAX_DURATION_S:g} s, the "
+                         "longest run simulate accepts")
     n = int(round(duration / dt)) + 1
     t = np.arange(n) * dt
     ref = np.column_stack(trajectory.evaluate(t))

@@ -150,7 +150,13 @@ def _diff_spec(mod, dt, with_outputs=True):
                for i, (nm, un) in enumerate(_DIFF_OUT[:n])]
     members = (f"    {st}_params dp;\n    {st}_state ds;\n    double in_y;\n"
                f"    double out[{max(mod.n_out, 3)}];")
-    init = (f"    if ({st}_init(&m->ds, &m->dp) != 0) {{\n"
+    step_dt = _dt_of(mod)
+    # dt is a parameter of the algorithm but the FMU steps by the exported period only: a
+    # start value of another dt would scale every derivative silently
+    init = (f"    if (m->dp.dt != {step_dt!r}) {{\n"
+            f"        return \"{mod.name}.dt must stay {step_dt!r} s, the period this FMU "
+            "steps by (fixed at export: export again with --dt to change it)\";\n    }\n"
+            f"    if ({st}_init(&m->ds, &m->dp) != 0) {{\n"
             f"        const char *msg = {st}_check(&m->dp);\n"
             "        return msg != NULL ? msg : \"init failed\";\n    }\n    return NULL;")
     # out-of-range input and estimates that left the floating-point range are errors of the
