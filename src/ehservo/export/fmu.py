@@ -16,7 +16,8 @@ read before the first step are 0, except the plant's (its initial state).
 Errors. What the Python objects refuse, the FMU refuses with an error status and a logged
 message: an ARD / auto input beyond their ``X_MAX`` (1e150), estimates or a law output that
 left the floating-point range (``DivergedError``), a plant ``y0`` beyond the stroke or
-``n_sub`` above ``ehservo.checks.MAX_SUBSTEPS``; a non-finite input is refused when set.
+``n_sub`` above ``ehservo.checks.MAX_SUBSTEPS``, a differentiator's ``dt`` parameter set to
+another value than the period the FMU steps by; a non-finite input is refused when set.
 """
 
 from __future__ import annotations
