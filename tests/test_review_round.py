@@ -362,3 +362,15 @@ def test_cosimulate_checks_dt_and_duration(fmu_dir, kw, exc, match):
 
     with pytest.raises(exc, match=match):
         cosimulate(fmu_dir["law"], fmu_dir["plant"], Sine(0.01, 1.0), **kw)
+
+
+def test_excite_option_without_a_flag_says_how_to_set_it(tmp_path):
+    """Before: a bench with a small valve said "slow_speed 0.005 m/s must be below ...", an
+    option the command has no flag for, and nothing more."""
+    params = tmp_path / "p.toml"
+    params.write_text("[plant]\nR = 1e-10\n")
+    out = tmp_path / "plan.csv"
+    r = CliRunner().invoke(main, ["excite", "--params", str(params), "--out", str(out)])
+    assert r.exit_code == 2, r.output
+    assert "slow_speed has no flag" in r.output and "experiment(params, slow_speed=" in r.output
+    assert not out.exists()

@@ -50,6 +50,11 @@ def excite(out_path, params_path, f_fraction, margin, force):
         msg = str(exc).replace("f_fraction", "--f-fraction")
         if "chirp_amplitude" in msg:  # no flag of its own: the margin left too little stroke
             msg += f" (--margin {margin:g} mm leaves too little of the stroke: lower it)"
+        elif "slow_speed" in msg or "f_start" in msg:  # options without a flag
+            name = "slow_speed" if "slow_speed" in msg else "f_start"
+            msg += (f" ({name} has no flag: the bench of --params is outside the plan's "
+                    f"defaults; call ehservo.identify.experiment(params, {name}=...) from "
+                    "Python)")
         raise InputError(msg) from None
     try:
         write_columns(out_path, plan.to_columns(), force=force, what="--out")
