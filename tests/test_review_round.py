@@ -374,3 +374,31 @@ def test_excite_option_without_a_flag_says_how_to_set_it(tmp_path):
     assert r.exit_code == 2, r.output
     assert "slow_speed has no flag" in r.output and "experiment(params, slow_speed=" in r.output
     assert not out.exists()
+
+
+def test_diff_to_stdout_that_cannot_take_it_says_stdout(tmp_path):
+    """Before: stdout that could take only 64 KiB got 64 KiB of the CSV and exit 0 (the
+    buffered writer's short count was not checked, pyarrow's blocks are large writes); a
+    failed write to ``-o -`` also said "no output file was changed (... renamed ...)"."""
+    import os
+    import resource
+    import signal
+    import subprocess
+    import sys
+
+    t = np.arange(20000) * 1e-3
+    src = tmp_path / "in.csv"
+    write_columns(src, {"t": t, "y": 0.01 * np.sin(3 * t)})
+
+    def limit():  # stdout is a file in tmp_path that may not grow beyond 64 KiB
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1 << 16, 1 << 16))
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    with open(tmp_path / "stdout.csv", "wb") as fh:
+        p = subprocess.run([sys.executable, "-m", "ehservo.cli", "diff", str(src), "-c", "y",
+                            "-t", "t", "-o", "-"], stdout=fh, stderr=subprocess.PIPE,
+                           preexec_fn=limit, env=env, timeout=300)
+    err = p.stderr.decode()
+    assert p.returncode == 2, err
+    assert "--out - (stdout)" in err and "renamed" not in err and "Traceback" not in err

@@ -399,6 +399,8 @@ def _analyse_and_write(con, sig, column, time_column, order, method, lipschitz, 
                     # the reader stopped early (e.g. `| head`): what it read is what it wanted
                     os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
                     raise SystemExit(0) from None
+                except OSError as exc:  # no file here: nothing was "kept intact"
+                    raise InputError(f"cannot write --out - (stdout): {exc}") from None
             else:
                 write_columns(out, cols, force=force, what="--out")
                 notes.append(f"wrote {out}")

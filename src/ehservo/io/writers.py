@@ -161,6 +161,18 @@ def round_significant(v: np.ndarray, digits: int = DIGITS) -> np.ndarray:
     return out
 
 
+def _write_all(fh, data) -> None:
+    """``fh.write(data)`` to the last byte: a buffered file returns a short count without an
+    error when the system refuses the rest of a large write (a full disk, a file-size limit,
+    a closed pipe's partial write), so the rest is written again until it raises."""
+    view = memoryview(data).cast("B")
+    while view.nbytes:
+        n = fh.write(view)
+        if n is None or n <= 0:
+            raise OSError(f"short write: {view.nbytes} byte(s) not written")
+        view = view[n:]
+
+
 def write_delimited(fh, names, data, delim: str = ",") -> None:
     """Write a header line and the columns ``data`` as delimited text to a binary file.
 
@@ -184,7 +196,7 @@ def write_delimited(fh, names, data, delim: str = ",") -> None:
     """
     header = io.StringIO()
     csv.writer(header, delimiter=delim, lineterminator="\n").writerow(names)
-    fh.write(header.getvalue().encode("utf-8"))
+    _write_all(fh, header.getvalue().encode("utf-8"))
     n = data[0].size if data else 0
     if not n:
         return
@@ -216,9 +228,9 @@ def write_delimited(fh, names, data, delim: str = ",") -> None:
         for i in range(0, n, WRITE_BLOCK):
             pending.append(pool.submit(block, i))
             if len(pending) >= 2 * workers:  # in order, at most 2 blocks per thread in memory
-                fh.write(pending.popleft().result())
+                _write_all(fh, pending.popleft().result())
         while pending:
-            fh.write(pending.popleft().result())
+            _write_all(fh, pending.popleft().result())
 
 
 def _json_clean(obj):
