@@ -28,6 +28,7 @@ def _log(n=3000):
     (lambda d: d.__setitem__("y", d["y"] * 1e3), "'y' reaches"),        # in mm
     (lambda d: d.__setitem__("p1", d["p1"] / 1e5), "'p1' has a median"),  # in bar
     (lambda d: d.__setitem__("p2", d["p2"] * 1e3), "'p2' has a median"),  # in mPa
+    (lambda d: d.__setitem__("u", d["u"] * 1e3), "'u' reaches"),  # in per mille / mA
 ])
 def test_fit_refuses_a_log_outside_the_known_bench(change, match):
     d = _log()

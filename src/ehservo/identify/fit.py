@@ -98,7 +98,8 @@ def _columns(log):
 
 def _check_against(d, kn):
     """The log in the bench's units and convention: the position within the stroke (from
-    mid-stroke, as ``BenchParams``), each pressure's median between the plant's floor
+    mid-stroke, as ``BenchParams``), the valve input within twice the rated one, each
+    pressure's median between the plant's floor
     ``p_min`` and the supply ``pP`` (absolute Pa). A log from one end of the stroke, in mm or
     in bar would otherwise be fitted into a nonsense bench."""
     half = 0.5 * kn.l
@@ -107,6 +108,11 @@ def _check_against(d, kn):
         raise ValueError(f"log column 'y' reaches |y| = {peak:.4g} m, beyond the stroke "
                          f"(+-{half:.4g} m from mid-stroke, known l = {kn.l:g} m): the "
                          "position must be in m from mid-stroke (not from one end, not in mm)")
+    u_peak = float(np.max(np.abs(d["u"])))
+    if u_peak > 2.0:  # the valve saturates at +-1 (rated): twice that is another unit
+        raise ValueError(f"log column 'u' reaches |u| = {u_peak:.4g}: the valve input must "
+                         "be a fraction of the rated input (+-1 = rated, the model saturates "
+                         "there), not %, mA or V")
     for name in ("p1", "p2"):
         med = float(np.median(d[name]))
         if not kn.p_min <= med <= kn.pP:
