@@ -21,7 +21,11 @@ def _read_known(path: Path) -> dict:
         doc = read_toml(path)
     except SignalFileError as exc:
         raise InputError(f"--known {exc}") from None
-    if set(doc) == {"plant"} and isinstance(doc["plant"], dict):
+    if isinstance(doc.get("plant"), dict):
+        extra = sorted(set(doc) - {"plant"})
+        if extra:  # else 'plant' itself was reported as an unknown key
+            raise InputError(f"--known {path}: unknown key(s) {extra} beside the [plant] "
+                             "table (only [plant] is read: BenchParams fields)")
         doc = doc["plant"]
     names = {f.name for f in fields(BenchParams)}
     bad = sorted(set(doc) - names)
@@ -83,6 +87,8 @@ def identify(log, known_path, out_dir, c_t, c_u, c_y, c_p1, c_p2, fit_names):
         res = fit(cols, known, fit=names)
     except ValueError as exc:
         msg = str(exc)
+        if msg.startswith("fit "):  # the --fit list, not the log
+            raise InputError(f"--fit: {msg}") from None
         for key, flag in flags.items():
             col = {"t": c_t, "u": c_u, "y": c_y, "p1": c_p1, "p2": c_p2}[key]
             msg = msg.replace(f"column {key!r}", f"column {col!r} ({flag})")

@@ -12,6 +12,12 @@ sample: a differentiator's estimates of the sample y(t), a law's u(t) -- so a ma
 sets the inputs, steps and reads the outputs at each point gets simulate()'s data flow. A
 differentiator (and a law with one inside) steps by its sampling period dt only. Outputs
 read before the first step are 0, except the plant's (its initial state).
+
+Errors. What the Python objects refuse, the FMU refuses with an error status and a logged
+message: an ARD / auto input beyond their ``X_MAX`` (1e150), estimates or a law output that
+left the floating-point range (``DivergedError``), a plant ``y0`` beyond the stroke or
+``n_sub`` above ``ehservo.checks.MAX_SUBSTEPS``, a differentiator's ``dt`` parameter set to
+another value than the period the FMU steps by; a non-finite input is refused when set.
 """
 
 from __future__ import annotations
@@ -27,10 +33,13 @@ import zipfile
 from dataclasses import dataclass, fields
 from pathlib import Path
 
+from ..checks import MAX_SUBSTEPS, check_integer
+from ..io.atomic import atomic_file
 from ..plant import BenchParams
 from ..plant.integrate import DEFAULT_SUBSTEPS
 from ._build import find_compiler
 from ._common import banner
+from ._diff_base import INPUT_MAX
 from ._fmi import (
     HEADERS,
     FmuSpec,
@@ -142,10 +151,28 @@ def _diff_spec(mod, dt, with_outputs=True):
                for i, (nm, un) in enumerate(_DIFF_OUT[:n])]
     members = (f"    {st}_params dp;\n    {st}_state ds;\n    double in_y;\n"
                f"    double out[{max(mod.n_out, 3)}];")
-    init = (f"    if ({st}_init(&m->ds, &m->dp) != 0) {{\n"
+    step_dt = _dt_of(mod)
+    # dt is a parameter of the algorithm but the FMU steps by the exported period only: a
+    # start value of another dt would scale every derivative silently
+    init = (f"    if (m->dp.dt != {step_dt!r}) {{\n"
+            f"        return \"{mod.name}.dt must stay {step_dt!r} s, the period this FMU "
+            "steps by (fixed at export: export again with --dt to change it)\";\n    }\n"
+            f"    if ({st}_init(&m->ds, &m->dp) != 0) {{\n"
             f"        const char *msg = {st}_check(&m->dp);\n"
             "        return msg != NULL ? msg : \"init failed\";\n    }\n    return NULL;")
-    return vars_, io, members, init, f"    {st}_step(&m->ds, m->in_y, m->out);"
+    # out-of-range input and estimates that left the floating-point range are errors of the
+    # step (as the Python class refuses them, and as the filter of export-c exits 2 / 3)
+    bound = INPUT_MAX.get(mod.name)
+    step = "" if bound is None else (
+        f"    if (fabs(m->in_y) > {bound!r}) {{\n"
+        f"        return \"input y: |y| exceeds {bound:g}, the largest magnitude {mod.name} "
+        "handles exactly (it squares its innovations); rescale the signal\";\n    }\n")
+    finite = " && ".join(f"isfinite(m->out[{i}])" for i in range(mod.n_out))
+    step += (f"    {st}_step(&m->ds, m->in_y, m->out);\n"
+             f"    if (!({finite})) {{\n"
+             "        return \"diverged: the estimates left the floating-point range\";\n"
+             "    }")
+    return vars_, io, members, init, step
 
 
 def _law_spec(mod, v_hat, a_hat):
@@ -160,7 +187,10 @@ def _law_spec(mod, v_hat, a_hat):
                + "    double u;")
     init = (f"    {{\n        const char *msg = {st}_check(&m->lp);\n"
             "        if (msg != NULL) {\n            return msg;\n        }\n    }")
-    step = f"    m->u = {st}_u(&m->lp, {args});"
+    step = (f"    m->u = {st}_u(&m->lp, {args});\n"
+            "    if (!isfinite(m->u)) {\n"
+            "        return \"diverged: the law's output u is not finite (check its inputs)\";"
+            "\n    }")
     return vars_, io, members, init, step
 
 
@@ -186,7 +216,8 @@ def _plant_spec(plant: BenchParams, y0: float, n_sub: int, meta):
                "    int n_sub;\n    double in_u;\n    double out[5];")
     init = ("    if (ehservo_plant_init(&m->ps, &m->pp, m->y0, m->n_sub) != 0) {\n"
             "        const char *msg = ehservo_plant_check(&m->pp);\n"
-            "        return msg != NULL ? msg : \"n_sub must be >= 1 and y0 finite\";\n"
+            "        return msg != NULL ? msg : \"n_sub must be in 1 .. "
+            f"{MAX_SUBSTEPS} and y0 within the stroke (|y0| <= l / 2)\";\n"
             "    }\n    return NULL;")
     outputs = """    {
         double dx[6];
@@ -286,6 +317,7 @@ def export_fmu(out, *, method=None, controller=None, plant=None, dt: float = 1e-
     RuntimeError
         if FMPy's FMI headers or a C compiler are missing or the build fails.
     """
+    _check_out(out)  # first: a bad folder costs no generation and no build
     if plant is False:
         plant = None
     if fmi_version not in FMI_VERSIONS or isinstance(fmi_version, bool):
@@ -301,10 +333,12 @@ def export_fmu(out, *, method=None, controller=None, plant=None, dt: float = 1e-
         bench = BenchParams() if plant is True else plant
         if not isinstance(bench, BenchParams):
             raise TypeError(f"plant must be a BenchParams or True, got {type(plant).__name__}")
-        if not (isinstance(y0, int | float) and math.isfinite(y0)):
+        if isinstance(y0, bool) or not (isinstance(y0, int | float) and math.isfinite(y0)):
             raise ValueError(f"y0 must be a finite position [m], got {y0!r}")
-        if isinstance(n_sub, bool) or not isinstance(n_sub, int) or n_sub < 1:
-            raise ValueError(f"n_sub must be an integer >= 1, got {n_sub!r}")
+        if abs(y0) > 0.5 * bench.l:
+            raise ValueError(f"y0 = {y0:g} m is beyond the stroke: the end stops are at "
+                             f"+-{0.5 * bench.l:g} m (plant l / 2) from mid-stroke")
+        n_sub = check_integer("n_sub", n_sub, minimum=1, maximum=MAX_SUBSTEPS)
         meta = {"command": cmd, "precision": "double", "options": {"y0": y0, "n_sub": n_sub}}
         mod, pvars, io, members, init, step, outputs = _plant_spec(bench, y0, n_sub, meta)
         mods, kind, ident, step_size = [mod], "plant", "ehservo_plant", None
@@ -436,9 +470,10 @@ def _write_fmu(out: Path, ident, kind, version, spec, token, files, sources, cmd
             for p in sorted(bdir.iterdir()):
                 zf.write(p, f"binaries/{bdir.name}/{p.name}")
         target.mkdir(exist_ok=True)
-        tmp_dest = target / f".{ident}.fmu.tmp"
-        tmp_dest.write_bytes(packed.read_bytes())
-        tmp_dest.replace(fmu_path)
+        # a fresh temporary name beside the FMU (a fixed one was followed if a symlink, and
+        # shared by two exports at once), renamed onto it when complete
+        with atomic_file(fmu_path, force=True, what="out") as tmp_dest:
+            tmp_dest.write_bytes(packed.read_bytes())
     return FmuResult(fmu_path, ident, kind, version, tuple(v.name for v in spec.variables))
 
 

@@ -128,7 +128,8 @@ def round_significant(v: np.ndarray, digits: int = DIGITS) -> np.ndarray:
     The scaled value ``rint(v * 10**k)`` is an exact integer and ``10**|k|`` an exact double
     (``|k| <= 22``), so the one division (or multiplication) is correctly rounded: the nearest
     double to the decimal. Values outside that range of exponents (``|v| < 1e-11`` or
-    ``>= 1e34``), zeros and non-finite values are left as they are (written in full).
+    ``>= 1e34``) go through ``"%.12g"`` itself (slower, but the written numbers do not depend
+    on which writer formats them); zeros and non-finite values are left as they are.
 
     Parameters
     ----------
@@ -166,7 +167,24 @@ def round_significant(v: np.ndarray, digits: int = DIGITS) -> np.ndarray:
         else:
             out = np.where(pos, np.rint(v * s) / s, np.rint(v / s) * s)
     np.copyto(out, v, where=~ok)
+    # beyond the exact table (|v| < 1e-11 or >= 1e34 at 12 digits): printf's rounding, so a
+    # value is written the same with or without pyarrow
+    rest = np.flatnonzero(np.isfinite(v) & (v != 0) & ~ok)
+    if rest.size:
+        out[rest] = np.char.mod(f"%.{digits}g", v[rest]).astype(np.float64)
     return out
+
+
+def _write_all(fh, data) -> None:
+    """``fh.write(data)`` to the last byte: a buffered file returns a short count without an
+    error when the system refuses the rest of a large write (a full disk, a file-size limit,
+    a closed pipe's partial write), so the rest is written again until it raises."""
+    view = memoryview(data).cast("B")
+    while view.nbytes:
+        n = fh.write(view)
+        if n is None or n <= 0:
+            raise OSError(f"short write: {view.nbytes} byte(s) not written")
+        view = view[n:]
 
 
 def write_delimited(fh, names, data, delim: str = ",") -> None:
@@ -192,7 +210,7 @@ def write_delimited(fh, names, data, delim: str = ",") -> None:
     """
     header = io.StringIO()
     csv.writer(header, delimiter=delim, lineterminator="\n").writerow(names)
-    fh.write(header.getvalue().encode("utf-8"))
+    _write_all(fh, header.getvalue().encode("utf-8"))
     n = data[0].size if data else 0
     if not n:
         return
@@ -231,9 +249,9 @@ def write_delimited(fh, names, data, delim: str = ",") -> None:
         for i in range(0, n, WRITE_BLOCK):
             pending.append(pool.submit(block, i))
             if len(pending) >= 2 * workers:  # in order, at most 2 blocks per thread in memory
-                fh.write(pending.popleft().result())
+                _write_all(fh, pending.popleft().result())
         while pending:
-            fh.write(pending.popleft().result())
+            _write_all(fh, pending.popleft().result())
 
 
 def _json_clean(obj):
