@@ -149,7 +149,7 @@ def test_resume_reads_the_stored_spec_with_todays_defaults_and_guards_the_number
     assert len(df) == 3 * 3 and (df["controller"] == "linear").sum() == 3  # not repeated
     spec_file = out / "spec.json"
     saved = json.loads(spec_file.read_text())
-    assert saved["layout"] == 2
+    assert saved["layout"] == 3
     # a spec.json written before some defaults were spelled out still matches: resumed
     for k in ("trajectory", "differentiator", "delay"):  # the defaults this spec uses
         saved["spec"]["sweep"].pop(k, None)

@@ -19,7 +19,7 @@ from ehservo.sweep import SpecError, load_spec
     ({"sweep": {"trajectory": "square"}}, r"\[sweep\] trajectory: 'square'"),
     ({"sweep": {"controller": ["backstepping", "pid"]}}, r"\[sweep\] controller = 'pid'"),
     ({"sweep": {"differentiator": "levant"}}, r"\[sweep\] differentiator = 'levant'.*'L'"),
-    ({"sweep": {"duration": 0.5}}, r"\[sweep\] duration"),
+    ({"sweep": {"duration": 0.15}}, r"\[sweep\] duration"),
     ({"controller": {"c1": {"grid": [50.0, -3.0]}}}, r"\[controller\] c1 = -3.0"),
     ({"trajectory": {"distance": 0.5}}, r"\[trajectory\] distance"),
     ({"bench": {"beta": 1.0}}, r"unknown table \[bench\]"),

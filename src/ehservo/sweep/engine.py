@@ -6,15 +6,25 @@ hold yet in batches, and writes each finished batch as ``DIR/runs/part-FIRST-LAS
 (temp file, then rename: an interrupted sweep leaves only complete files). The spec and the
 package version are in every file's metadata and in ``DIR/spec.json``; a different spec on
 the same DIR is refused unless ``force=True`` (which deletes the old results).
+
+Integrity: one sweep at a time writes into DIR (an exclusive ``fcntl`` lock on
+``DIR/.lock``, held for the whole sweep); every part file read is checked against the spec
+stored with it, and a part of another spec (or an unreadable one) is refused, or deleted
+with ``force``; deletion removes only what is inside DIR (a ``runs`` symlink is removed, not
+followed) and checks that it is gone. Everything that can be refused (spec, workers, batch,
+the scheduler's type and address) is checked before anything is deleted.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
+import fcntl
 import json
 import math
 import os
 import shutil
+import stat
 import time
 import traceback
 from pathlib import Path
@@ -22,8 +32,8 @@ from pathlib import Path
 from ..io.atomic import OutputPathError, atomic_file, write_text_atomic
 from .spec import SpecError, SweepSpec, _check_batch, load_spec
 
-__all__ = ["SweepExistsError", "ROW_STATUS", "check_out_dir", "load_results", "run_batch",
-           "run_sweep"]
+__all__ = ["SweepExistsError", "SweepPartError", "ROW_STATUS", "check_out_dir",
+           "load_results", "run_batch", "run_sweep"]
 
 ROW_STATUS = ("ok", "diverged", "error")
 _META_SPEC = b"ehservo.spec"
@@ -31,7 +41,12 @@ _META_VERSION = b"ehservo.version"
 
 
 class SweepExistsError(SpecError):
-    """DIR holds results of a different spec (use force=True / --force to replace them)."""
+    """DIR holds results of a different spec (use force=True / --force to replace them), or
+    another sweep is writing into it."""
+
+
+class SweepPartError(SweepExistsError):
+    """A part file of DIR/runs is unreadable or was written by another spec (named)."""
 
 
 def _metric_names():
@@ -81,14 +96,15 @@ def run_one(spec: SweepSpec, index: int) -> dict:
     return row
 
 
-def run_batch(doc: dict, indices: list) -> list:
+def run_batch(doc, indices: list) -> list:
     """Dask task: the rows of runs ``indices`` of the spec ``doc``.
 
     Parameters
     ----------
-    doc : dict
-        The spec as a plain dict (``json.loads(spec.canonical())``), what travels to the
-        workers.
+    doc : SweepSpec or dict
+        The validated spec (what :func:`run_sweep` sends, once per worker: the task does
+        not parse or validate it again), or the spec as a plain dict
+        (``json.loads(spec.canonical())``), validated here.
     indices : list of int
         Global run indices to simulate, each in ``0 .. n_runs - 1``.
 
@@ -97,7 +113,7 @@ def run_batch(doc: dict, indices: list) -> list:
     list of dict
         One row per index, in the order given (the columns of :func:`run_sweep`'s frame).
     """
-    spec = SweepSpec(doc)
+    spec = doc if isinstance(doc, SweepSpec) else SweepSpec(doc)
     return [run_one(spec, int(i)) for i in indices]
 
 
@@ -130,13 +146,68 @@ def _frame(rows, spec: SweepSpec):
     return df
 
 
+def _kind(values):
+    """Arrow type of a settings column from the values the spec can give it."""
+    import pyarrow as pa
+
+    vals = [v for v in values if v is not None]
+    if not vals:
+        return pa.null()
+    if all(isinstance(v, bool) for v in vals):
+        return pa.bool_()
+    if all(isinstance(v, int) and not isinstance(v, bool) for v in vals):
+        return pa.int64()
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
+        return pa.float64()
+    return pa.string()
+
+
+def part_schema(spec: SweepSpec):
+    """The Arrow schema of every part file of ``spec`` (the same columns and types in each,
+    whichever combinations a part holds), without the metadata."""
+    import pyarrow as pa
+
+    from .spec import _AXIS_KEYS
+
+    def cands(v):
+        if not isinstance(v, dict):
+            return [v]
+        form, arg = next(iter(v.items()))
+        return [0.5] if form in ("uniform", "relative", "normal") else list(arg)
+
+    cols = [(k, pa.int64()) for k in ("run", "combo", "draw", "seed")]
+    for k in _AXIS_KEYS:
+        cols.append((k, _kind([c[k] for c in spec.combos])))
+    for t in ("trajectory", "plant", "model", "sensors"):
+        for k, v in sorted(spec.tables[t].items()):
+            cols.append((f"{t}.{k}", _kind(cands(v))))
+    for t in ("controller", "differentiator"):
+        names = {c[t] for c in spec.combos}
+        found = {}
+        for name in sorted(names):
+            for k, v in spec._options_for(t, name).items():
+                found.setdefault(k, []).extend(cands(v))
+        for k in sorted(found):  # None in the rows of a name without the key
+            cols.append((f"{t}.{k}", _kind(found[k])))
+    for m in _metric_names():
+        cols.append((m, pa.bool_() if m == "diverged" else pa.float64()))
+    cols += [("status", pa.string()), ("error", pa.string())]
+    return pa.schema(cols)
+
+
 def _write_part(df, spec: SweepSpec, folder: Path) -> Path:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     from .. import __version__
 
-    table = pa.Table.from_pandas(df, preserve_index=False)
+    schema = getattr(spec, "_part_schema", None)
+    if schema is None:
+        schema = spec._part_schema = part_schema(spec)
+    for name in schema.names:
+        if name not in df.columns:
+            df[name] = None
+    table = pa.Table.from_pandas(df[schema.names], schema=schema, preserve_index=False)
     meta = dict(table.schema.metadata or {})
     meta[_META_SPEC] = spec.canonical().encode()
     meta[_META_VERSION] = __version__.encode()
@@ -152,7 +223,7 @@ def _write_text(path: Path, text: str):
     write_text_atomic(path, text, force=True, what="sweep spec")
 
 
-def load_results(out) -> object:
+def load_results(out, spec=None) -> object:
     """All finished runs of a sweep folder as one DataFrame.
 
     Parameters
@@ -160,27 +231,155 @@ def load_results(out) -> object:
     out : str or pathlib.Path
         The sweep's results folder (the ``out`` of :func:`run_sweep`, ``--out`` of
         ``ehservo sweep``); its ``runs/part-*.parquet`` files are read.
+    spec : SweepSpec or None
+        The spec every part file must hold in its metadata (default: the one of
+        ``out/spec.json``).
 
     Returns
     -------
     pandas.DataFrame
         The rows of every complete part file, sorted by ``run`` (columns as
         :func:`run_sweep` returns); empty when there is none.
+
+    Raises
+    ------
+    SweepPartError
+        Naming a part file that is unreadable or holds another spec than ``spec`` (or
+        ``out/spec.json``), or when ``out/spec.json`` is missing or unreadable.
     """
     import pandas as pd
     import pyarrow.parquet as pq
 
+    out = Path(out)
     files = sorted(Path(out, "runs").glob("part-*.parquet"))
     if not files:
         return pd.DataFrame()
-    frames = [pq.read_table(f).to_pandas() for f in files]
+    stored = _read_spec_json(out)[0] if spec is None else json.loads(spec.canonical())
+    frames = []
+    for f in files:
+        _check_part(f, stored)
+        try:
+            frames.append(pq.read_table(f).to_pandas())
+        except (OSError, ValueError) as exc:  # pyarrow's ArrowInvalid is a ValueError
+            raise SweepPartError(f"{f}: unreadable part file ({exc})") from None
     df = pd.concat(frames, ignore_index=True)
     return df.sort_values("run").drop_duplicates("run").reset_index(drop=True)
 
 
 #: numbering of runs in a results folder (spec.json "layout"): 2 since a [controller.NAME]
-#: grid varies only NAME's combinations (SweepSpec._expand); 1 (absent) before
-RUN_LAYOUT = 2
+#: grid varies only NAME's combinations (SweepSpec._expand), 3 since repeated axis values
+#: are merged (SweepSpec._merge_repeats); 1 (absent) before
+RUN_LAYOUT = 3
+#: largest spec.json read [bytes]
+_MAX_SPEC_JSON = 16 * 1024 * 1024
+
+
+def _read_regular(path: Path, limit: int) -> bytes:
+    """The bytes of the regular file ``path`` (not a FIFO, device or symlink: OSError
+    without blocking), at most ``limit`` (else OSError)."""
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW)
+    with os.fdopen(fd, "rb") as fh:
+        if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+            raise OSError(errno.EINVAL, "not a regular file")
+        data = fh.read(limit + 1)
+    if len(data) > limit:
+        raise OSError(errno.EFBIG, f"larger than {limit} bytes")
+    return data
+
+
+def _read_spec_json(out: Path):
+    """(stored spec dict, layout) of ``out/spec.json``; SweepPartError when it is missing,
+    not a regular file or not the JSON a sweep writes."""
+    f = out / "spec.json"
+    try:
+        doc = json.loads(_read_regular(f, _MAX_SPEC_JSON))
+    except FileNotFoundError:
+        raise SweepPartError(f"{f}: missing; the part files cannot be checked") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise SweepPartError(f"{f}: unreadable ({exc})") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("spec"), dict):
+        raise SweepPartError(f"{f}: not a sweep's spec.json (no 'spec' table)")
+    return doc["spec"], doc.get("layout", 1)
+
+
+def _part_spec(f: Path):
+    """The canonical spec stored in part file ``f``'s metadata (a dict); SweepPartError for
+    a part that is not a readable Parquet file of a sweep."""
+    import pyarrow.parquet as pq
+
+    try:
+        if not stat.S_ISREG(os.lstat(f).st_mode):
+            raise OSError(errno.EINVAL, "not a regular file")
+        meta = pq.read_schema(f).metadata or {}
+        return json.loads(meta[_META_SPEC])
+    except KeyError:
+        raise SweepPartError(f"{f}: a Parquet file without the sweep's spec in its metadata; "
+                             "not a part of this sweep") from None
+    except (OSError, ValueError) as exc:  # ArrowInvalid is a ValueError
+        raise SweepPartError(f"{f}: unreadable part file ({exc})") from None
+
+
+def _check_part(f: Path, stored: dict):
+    """SweepPartError unless part ``f`` holds the spec ``stored`` (both read with today's
+    defaults)."""
+    held = _part_spec(f)
+    if held == stored:
+        return
+    try:
+        same = SweepSpec(held).canonical() == SweepSpec(stored).canonical()
+    except SpecError:
+        same = False
+    if not same:
+        raise SweepPartError(f"{f}: written by another spec than the folder's spec.json (two "
+                             "sweeps wrote into one folder?); move it away, or use --force "
+                             "(force=True) to delete the part files and start again")
+
+
+def _remove_inside(out: Path, path: Path):
+    """Delete ``path`` (a file, folder or symlink inside ``out``) without following a
+    symlink, and check that it is gone (OutputPathError naming it otherwise)."""
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return
+    if Path(os.path.abspath(path)).parent != Path(os.path.abspath(out)) and \
+            Path(os.path.abspath(path)).parent.parent != Path(os.path.abspath(out)):
+        raise OutputPathError(f"{path}: outside {out}; not deleted")
+    try:
+        if stat.S_ISDIR(st.st_mode):  # a real folder (lstat): rmtree does not follow links
+            shutil.rmtree(path)
+        else:  # a file, FIFO or symlink: the entry itself, never its target
+            os.unlink(path)
+    except OSError as exc:
+        raise OutputPathError(f"{path}: cannot delete it ({exc.strerror or exc}); nothing "
+                              "was run") from None
+    if os.path.lexists(path):
+        raise OutputPathError(f"{path}: still there after deleting it; nothing was run")
+
+
+@contextlib.contextmanager
+def _folder_lock(out: Path):
+    """Hold an exclusive lock on ``out/.lock`` (SweepExistsError when another sweep or tuning
+    holds it); released when the process ends, whatever the way."""
+    out.mkdir(parents=True, exist_ok=True)
+    lock = out / ".lock"
+    try:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
+    except OSError as exc:
+        raise OutputPathError(f"{lock}: cannot open the folder's lock ({exc.strerror or exc})"
+                              ) from None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise OutputPathError(f"{lock}: not a regular file")
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise SweepExistsError(f"{out}: another ehservo sweep is writing into this folder "
+                                   "(it holds .lock); wait for it or use another folder"
+                                   ) from None
+        yield
+    finally:
+        os.close(fd)
 
 
 def _same_spec(stored, spec: SweepSpec) -> bool:
@@ -188,6 +387,9 @@ def _same_spec(stored, spec: SweepSpec) -> bool:
     today's defaults (a spec saved before a default was written in still matches)."""
     if not isinstance(stored, dict):
         return False
+    sw = stored.get("sweep")
+    if isinstance(sw, dict) and "metrics_from" not in sw and spec.metrics_from != 1.0:
+        return False  # written when the window always started at 1 s
     try:
         return SweepSpec(stored).canonical() == spec.canonical()
     except SpecError:
@@ -224,35 +426,46 @@ def check_out_dir(out) -> Path:
 
 
 def _prepare_dir(spec: SweepSpec, out: Path, force: bool):
+    """Check ``out`` against ``spec`` (the caller holds the folder's lock), delete what
+    ``force`` allows, write spec.json; returns ``out/runs``. Raises before deleting anything
+    when the folder cannot be used."""
     runs_dir = out / "runs"
     spec_file = out / "spec.json"
     check_out_dir(out)
-    if spec_file.exists():
+    wipe, why = False, ""
+    if os.path.lexists(spec_file):
         try:
-            stored = json.loads(spec_file.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            stored, why = {}, f"unreadable ({exc})"
+            stored, layout = _read_spec_json(out)
+        except SweepPartError as exc:
+            wipe, why = True, f"an unreadable spec.json ({exc})"
         else:
-            why = "a different spec"
-        if not _same_spec(stored.get("spec") if isinstance(stored, dict) else None, spec):
-            if not force:
-                raise SweepExistsError(
-                    f"{out} holds the results of {why} ({spec_file}); use another "
-                    "folder, or --force (force=True) to delete them and start again")
-            shutil.rmtree(runs_dir, ignore_errors=True)
-        elif stored.get("layout", 1) != RUN_LAYOUT and spec.pruned:
-            if not force:
-                raise SweepExistsError(
-                    f"{out} was written by an older ehservo, which numbered the runs of a "
-                    "[controller.NAME] or [differentiator.NAME] grid differently (it repeated "
-                    "the other names' runs once per grid value); use --force (force=True) to "
-                    "delete them and start again")
-            shutil.rmtree(runs_dir, ignore_errors=True)
-    elif runs_dir.exists() and any(runs_dir.glob("part-*.parquet")):
+            if not _same_spec(stored, spec):
+                wipe, why = True, "a different spec"
+            elif layout < (3 if spec.merged else 2 if spec.pruned else 1):
+                wipe, why = True, ("an older ehservo, which numbered the runs of this spec "
+                                   "differently")
+    elif os.path.lexists(runs_dir) and (runs_dir.is_symlink() or any(
+            runs_dir.glob("part-*.parquet"))):
+        wipe, why = True, "results without a spec.json"
+    if not wipe and runs_dir.is_symlink():
+        wipe, why = True, f"a {runs_dir} that is a symlink (not followed)"
+    if not wipe and runs_dir.is_dir():
+        for f in sorted(runs_dir.glob("part-*.parquet")):
+            try:
+                _check_part(f, json.loads(spec.canonical()))
+            except SweepPartError as exc:
+                if not force:
+                    raise
+                _remove_inside(out, f)
+                del exc
+    if wipe:
         if not force:
-            raise SweepExistsError(f"{out}/runs holds results without a spec.json; use "
-                                   "--force (force=True) to delete them")
-        shutil.rmtree(runs_dir, ignore_errors=True)
+            raise SweepExistsError(
+                f"{out} holds {why}; use another folder, or --force (force=True) to delete "
+                "them and start again")
+        _remove_inside(out, runs_dir)
+        if os.path.lexists(spec_file) and not stat.S_ISREG(os.lstat(spec_file).st_mode):
+            _remove_inside(out, spec_file)  # a FIFO or symlink: removed, not written through
     runs_dir.mkdir(parents=True, exist_ok=True)
     from .. import __version__
 
@@ -340,27 +553,59 @@ def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batc
         When ``out`` exists and is not a folder, or is a dangling symlink.
     """
     spec = load_spec(spec)
-    if workers is not None and not (isinstance(workers, int) and workers >= 1):
+    if workers is not None and not (isinstance(workers, int) and not isinstance(workers, bool)
+                                    and workers >= 1):
         raise SpecError(f"workers must be an integer >= 1, got {workers!r}")
     batch = _check_batch(batch, "batch")
     batch = batch if batch is not None else spec.batch
-    out = Path(out) if out is not None else None
-    all_idx = list(range(spec.n_runs))
-    done_df = None
-    runs_dir = None
-    if out is not None:
-        runs_dir = _prepare_dir(spec, out, force)
-        done_df = load_results(out)
-        have = set(done_df["run"].tolist()) if len(done_df) else set()
-        todo = [i for i in all_idx if i not in have]
-    else:
-        todo = all_idx
-    frames = [done_df] if done_df is not None and len(done_df) else []
-    done = spec.n_runs - len(todo)
-    if progress:
-        progress(done, spec.n_runs)
-    if todo:
-        frames += _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done)
+    check_scheduler(scheduler)
+    if out is None:
+        return _run(spec, None, scheduler, workers, batch, progress, force)
+    out = check_out_dir(out)
+    with _folder_lock(out):
+        return _run(spec, out, scheduler, workers, batch, progress, force)
+
+
+def check_scheduler(scheduler):
+    """TypeError unless ``scheduler`` is None, an address string or a Dask client; a string
+    must be an address Dask can parse (SpecError naming it)."""
+    if scheduler is None:
+        return
+    if isinstance(scheduler, str):
+        if not scheduler.strip():
+            raise SpecError("scheduler: an empty address; give tcp://host:port")
+        return
+    if not (callable(getattr(scheduler, "submit", None))
+            and callable(getattr(scheduler, "scheduler_info", None))):
+        raise TypeError(f"scheduler must be None, an address 'tcp://host:port' or a "
+                        f"distributed.Client, got {type(scheduler).__name__} {scheduler!r}")
+
+
+def _run(spec, out, scheduler, workers, batch, progress, force):
+    # a scheduler given by address is reached before anything in out is deleted or written
+    client = None
+    if isinstance(scheduler, str):
+        client, _ = connect(scheduler, workers)
+    try:
+        done_df = None
+        runs_dir = None
+        if out is not None:
+            runs_dir = _prepare_dir(spec, out, force)
+            done_df = load_results(out, spec)
+            have = set(done_df["run"].tolist()) if len(done_df) else set()
+            todo = [i for i in range(spec.n_runs) if i not in have]
+        else:
+            todo = list(range(spec.n_runs))
+        frames = [done_df] if done_df is not None and len(done_df) else []
+        done = spec.n_runs - len(todo)
+        if progress:
+            progress(done, spec.n_runs)
+        if todo:
+            frames += _compute(spec, todo, runs_dir, client if client is not None
+                               else scheduler, workers, batch, progress, done)
+    finally:
+        if client is not None:
+            client.close()
     import pandas as pd
 
     df = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
@@ -451,13 +696,14 @@ def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done):
     from distributed import as_completed
 
     client, cluster = connect(scheduler, workers)
-    own_client = not (scheduler is not None and not isinstance(scheduler, str))
+    own_client = scheduler is None
     frames = []
     try:
         n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
-        doc = json.loads(spec.canonical())
+        # the parsed spec goes to the workers once (no task parses or validates it again)
+        spec_f = client.scatter(spec, broadcast=True, hash=False)
         chunks = _batches(todo, batch, n_workers)
-        futures = [client.submit(run_batch, doc, c, pure=False) for c in chunks]
+        futures = [client.submit(run_batch, spec_f, c, pure=False) for c in chunks]
         for fut in as_completed(futures):
             rows = fut.result()
             df = _frame(rows, spec)

@@ -8,7 +8,9 @@ A spec (see :func:`load_spec`)::
     trajectory = "quintic"     # "quintic" (paper's move with holds) or "sine"
     controller = ["backstepping", "linear"]   # a name or a list (a list = one more axis)
     differentiator = "ard"
-    duration = 4.0             # s (default: the trajectory's length)
+    duration = 4.0             # s (default: the trajectory's length), at most 3600 s
+    metrics_from = 1.0         # s, start of the metrics window (default: 1 s, or the start
+                               # of a quintic move when it starts earlier)
     delay = false              # one-sample computation delay (true/false, or a list)
     batch = 20                 # runs per Dask task (default: automatic)
     [trajectory]               # constants: quintic distance, move_time, hold_before,
@@ -29,13 +31,16 @@ Seeds: draw ``r`` (``0 <= r < runs``) takes ``SeedSequence(seed).spawn(runs)[r]`
 combination sees the same ``runs`` draws (paired comparisons: two controllers meet the same
 benches and noise), so a run's values depend only on (spec, combination, draw), never on
 the number of workers or the order in which runs finish.
+
+Bounds: at most :data:`MAX_COMBINATIONS` combinations and :data:`MAX_RUNS` runs, counted
+from the lengths of the axes before any combination is built. Values repeated in an axis
+(``duration = [2, 2.0]``, ``"Backstepping"`` beside ``"backstepping"``) are one value.
 """
 
 from __future__ import annotations
 
 import copy
 import difflib
-import itertools
 import json
 import math
 from dataclasses import dataclass, fields, replace
@@ -45,12 +50,25 @@ import numpy as np
 
 from ..io import SignalFileError, read_toml
 
-__all__ = ["FORMS", "Run", "SpecError", "SweepSpec", "load_spec"]
+__all__ = ["FORMS", "MAX_COMBINATIONS", "MAX_DURATION_S", "MAX_RUNS", "Run", "SpecError",
+           "SweepSpec", "load_spec"]
+
+#: most combinations of a spec (the product of its axes, counted before expanding them)
+MAX_COMBINATIONS = 10_000
+#: most runs of a spec (combinations x [sweep] runs): ~1.4 h of CPU at 5 ms per run
+MAX_RUNS = 1_000_000
+#: longest simulated run [s] (as ``ehservo run``)
+MAX_DURATION_S = 3600.0
+#: default start of the metrics window [s] (simulate()'s)
+METRICS_FROM_S = 1.0
+#: control period of a sweep's runs [s] (simulate()'s default); a sine's frequency must stay
+#: below its Nyquist frequency
+_DT = 1e-3
 
 #: value forms of the parameter tables
 FORMS = ("uniform", "relative", "normal", "choice", "grid")
 _SWEEP_KEYS = {"runs", "seed", "trajectory", "controller", "differentiator", "duration",
-               "batch", "delay"}
+               "batch", "delay", "metrics_from"}
 _AXIS_KEYS = ("trajectory", "controller", "differentiator", "duration", "delay")
 _TABLES = ("sweep", "trajectory", "plant", "model", "sensors", "controller", "differentiator")
 _TRAJ_OPTS = {"quintic": {"distance": 0.05, "move_time": 1.0, "hold_before": 1.0,
@@ -81,6 +99,26 @@ def _check_batch(batch, where):
     if batch is not None and not _is_int(batch, 1):
         raise SpecError(f"{where}: runs per task, an integer >= 1, got {batch!r}")
     return batch
+
+
+def _same_key(v):
+    """Key under which two axis values are the same value (2 == 2.0, but True is not 1)."""
+    if isinstance(v, bool):
+        return ("bool", v)
+    if _is_num(v):
+        return ("num", float(v))
+    return ("json", json.dumps(v, sort_keys=True))
+
+
+def _unique(vals):
+    """``vals`` without repeated values (first kept, order kept)."""
+    seen, out = set(), []
+    for v in vals:
+        k = _same_key(v)
+        if k not in seen:
+            seen.add(k)
+            out.append(v)
+    return out
 
 
 def _check_form(where, val):
@@ -185,6 +223,13 @@ class SweepSpec:
         if not _is_int(self.seed, 0):
             raise SpecError(f"{source}: [sweep] seed: must be an integer >= 0, got {self.seed!r}")
         self.batch = _check_batch(sw.get("batch"), f"{source}: [sweep] batch")
+        if self.runs > MAX_RUNS:
+            raise SpecError(f"{source}: [sweep] runs: {self.runs} runs per combination, more "
+                            f"than the cap of {MAX_RUNS} runs of a sweep")
+        mf = sw.get("metrics_from")
+        if mf is not None and not (_is_num(mf) and math.isfinite(mf) and mf >= 0):
+            raise SpecError(f"{source}: [sweep] metrics_from: seconds >= 0 (the start of the "
+                            f"metrics window), got {mf!r}")
         # defaults written in, so that a spec that spells one out is the same spec
         sw["runs"], sw["seed"] = self.runs, self.seed
         sw.setdefault("duration", None)
@@ -197,9 +242,118 @@ class SweepSpec:
         for t, tab in self.tables.items():
             if not isinstance(tab, dict):
                 raise SpecError(f"{source}: [{t}] must be a table, got {tab!r}")
+        n_before = self._n_values(sw)
+        self._merge_repeats(sw)
+        #: True when repeated axis values were merged (2 and 2.0, two spellings of a name)
+        self.merged = self._n_values(sw) < n_before
+        self._check_count(sw)  # before anything is built, from the axes' lengths
         self._validate_axes(sw)
         self._validate_params()
         self.combos = self._expand()
+
+    # ---- size ----------------------------------------------------------------------------
+    def _canonical_name(self, table, name):
+        """The registry's name of a controller / differentiator (``"Backstepping"`` ->
+        ``"backstepping"``), else SpecError."""
+        from ..control.registry import controller_names, get_controller
+        from ..differentiators.registry import get_method, method_names
+
+        if not isinstance(name, str):
+            raise SpecError(f"{self.source}: [sweep] {table}: names are strings, got {name!r}")
+        known = (controller_names(loop=True) if table == "controller"
+                 else method_names(loop=True) + ["exact"])
+        key = name.strip().lower().replace("-", "_")
+        if key in known:
+            return key
+        try:  # aliases ("classic") resolve through the registry
+            info = (get_controller if table == "controller" else get_method)(name)
+        except ValueError as exc:
+            raise SpecError(f"{self.source}: [sweep] {table} = {name!r}: {exc}") from None
+        if info.name not in known:
+            raise SpecError(f"{self.source}: [sweep] {table} = {name!r}: no compiled "
+                            f"closed-loop kernel; choose from {known}")
+        return info.name
+
+    def _grid_lists(self):
+        """Every ``{ grid = [...] }`` dict of the tables (flat and [table.NAME])."""
+        for t, tab in self.tables.items():
+            for v in tab.values():
+                if isinstance(v, dict) and isinstance(v.get("grid"), list) and len(v) == 1:
+                    yield v
+                elif isinstance(v, dict) and t in ("controller", "differentiator"):
+                    for vv in v.values():
+                        if (isinstance(vv, dict) and isinstance(vv.get("grid"), list)
+                                and len(vv) == 1):
+                            yield vv
+
+    def _n_values(self, sw):
+        n = sum(len(v) for k in _AXIS_KEYS if isinstance(v := sw.get(k), list))
+        return n + sum(len(g["grid"]) for g in self._grid_lists())
+
+    def _merge_repeats(self, sw):
+        """Canonical names, and each axis's repeated values merged (in place)."""
+        for t in ("controller", "differentiator"):
+            v = sw[t]
+            if isinstance(v, list) and not v:
+                continue  # refused by _validate_axes
+            names = [self._canonical_name(t, n) for n in (v if isinstance(v, list) else [v])]
+            sw[t] = _unique(names) if isinstance(v, list) else names[0]
+            tab = self.tables[t]
+            for k in list(tab):  # [controller.Backstepping] -> [controller.backstepping]
+                sub = tab[k]
+                if not (isinstance(sub, dict) and not set(sub) & set(FORMS)) or k in names:
+                    continue
+                try:
+                    canon = self._canonical_name(t, k)
+                except SpecError:
+                    continue
+                if canon in names:
+                    if canon in tab:
+                        raise SpecError(f"{self.source}: [{t}.{k}] and [{t}.{canon}] name the "
+                                        "same method; give its options in one table")
+                    tab[canon] = tab.pop(k)
+        for k in _AXIS_KEYS:
+            if isinstance(sw.get(k), list):
+                sw[k] = _unique(sw[k])
+        for g in self._grid_lists():
+            g["grid"] = _unique(g["grid"])
+
+    def _check_count(self, sw):
+        """Refuse (SpecError with the count and the cap) more than MAX_COMBINATIONS
+        combinations or MAX_RUNS runs, counted from the axes' lengths (exactly the number
+        :meth:`_expand` builds)."""
+        def n(v):
+            return max(len(v), 1) if isinstance(v, list) else 1
+
+        count = 1
+        for k in ("trajectory", "duration", "delay"):
+            count *= n(sw.get(k))
+        for t in ("trajectory", "plant", "model", "sensors"):
+            for v in self.tables[t].values():
+                if isinstance(v, dict) and "grid" in v:
+                    count *= n(v["grid"])
+        for t in ("controller", "differentiator"):
+            tab = self.tables[t]
+            per_name = 0
+            for name in (sw[t] if isinstance(sw[t], list) else [sw[t]]):
+                m = 1
+                sub = tab.get(name)
+                if isinstance(sub, dict) and not set(sub) & set(FORMS):
+                    for vv in sub.values():
+                        if isinstance(vv, dict) and "grid" in vv:
+                            m *= n(vv["grid"])
+                per_name += m
+            count *= max(per_name, 1)
+            for v in tab.values():
+                if isinstance(v, dict) and "grid" in v:
+                    count *= n(v["grid"])
+        if count > MAX_COMBINATIONS:
+            raise SpecError(f"{self.source}: {count} combinations (the product of the list "
+                            f"and grid axes), more than the cap of {MAX_COMBINATIONS}; "
+                            "sweep fewer values, or draw them ({ uniform = [lo, hi] })")
+        if count * self.runs > MAX_RUNS:
+            raise SpecError(f"{self.source}: {count} combinations x {self.runs} runs = "
+                            f"{count * self.runs} runs, more than the cap of {MAX_RUNS} runs")
 
     # ---- validation ----------------------------------------------------------------------
     def _axis_values(self, sw, key):
@@ -216,9 +370,10 @@ class SweepSpec:
                 raise SpecError(f"{src}: [sweep] trajectory: {tr!r} is not one of "
                                 f"{sorted(_TRAJ_OPTS)}")
         for d in self._axis_values(sw, "duration"):
-            if d is not None and not (_is_num(d) and math.isfinite(d) and d > 1.0):
-                raise SpecError(f"{src}: [sweep] duration: seconds > 1 (the metrics start "
-                                f"at 1 s), got {d!r}")
+            if d is not None and not (_is_num(d) and math.isfinite(d) and 0 < d
+                                      <= MAX_DURATION_S):
+                raise SpecError(f"{src}: [sweep] duration: seconds, > 0 and at most "
+                                f"{MAX_DURATION_S:g}, got {d!r}")
         for d in self._axis_values(sw, "delay"):
             if not isinstance(d, bool):
                 raise SpecError(f"{src}: [sweep] delay: true or false, got {d!r}")
@@ -232,11 +387,43 @@ class SweepSpec:
             if not (_is_num(v) and math.isfinite(v) and v >= 0):
                 raise SpecError(f"{src}: [trajectory] {k}: a constant number >= 0 (SI), "
                                 f"got {v!r}")
+        if "sine" in trajs and not topt.get("frequency", 0.5) < 0.5 / _DT:
+            raise SpecError(f"{src}: [trajectory] frequency: below the Nyquist frequency "
+                            f"{0.5 / _DT:g} Hz of the {_DT * 1e3:g} ms control period, got "
+                            f"{topt['frequency']!r}")
+        if "duration" in topt and not 0 < topt["duration"] <= MAX_DURATION_S:
+            raise SpecError(f"{src}: [trajectory] duration: seconds, > 0 and at most "
+                            f"{MAX_DURATION_S:g}, got {topt['duration']!r}")
         for tr in trajs:
             try:
                 self.trajectory(tr, None)
             except ValueError as exc:
                 raise SpecError(f"{src}: [trajectory]: {exc}") from None
+        # the metrics window: by default 1 s, or from the start of a quintic move that
+        # starts earlier, so that max_abs_error_m covers the motion
+        start = topt.get("hold_before", _TRAJ_OPTS["quintic"]["hold_before"])
+        if sw.get("metrics_from") is None:
+            sw["metrics_from"] = (min(METRICS_FROM_S, start) if "quintic" in trajs
+                                  else METRICS_FROM_S)
+        self.metrics_from = float(sw["metrics_from"])
+        #: a warning when the metrics window starts after the motion does (else "")
+        self.window_warning = ""
+        if "quintic" in trajs and self.metrics_from > start:
+            self.window_warning = (
+                f"{src}: [sweep] metrics_from = {self.metrics_from:g} s starts after the move "
+                f"(at hold_before = {start:g} s): the metrics miss part of the motion")
+        for tr in trajs:
+            for d in self._axis_values(sw, "duration"):
+                length = d if d is not None else self.trajectory(tr, None).t_end
+                if length > MAX_DURATION_S:
+                    raise SpecError(f"{src}: [trajectory]: the {tr} trajectory lasts "
+                                    f"{length:g} s, more than the {MAX_DURATION_S:g} s cap; "
+                                    "give [sweep] duration")
+                if length <= self.metrics_from:
+                    raise SpecError(f"{src}: [sweep] duration: runs of {length:g} s ({tr}) end "
+                                    f"before the metrics window starts (metrics_from = "
+                                    f"{self.metrics_from:g} s); make them longer or lower "
+                                    "metrics_from")
         from ..plant import BenchParams
 
         half = 0.5 * BenchParams().l
@@ -258,6 +445,11 @@ class SweepSpec:
             if isinstance(v, dict) and next(iter(v)) in ("uniform", "relative", "normal") \
                     and not _is_num(default):
                 raise SpecError(f"{where} {k}: {next(iter(v))} needs a numeric parameter")
+            if isinstance(v, dict) and next(iter(v)) in ("uniform", "relative", "normal") \
+                    and isinstance(default, int):
+                raise SpecError(f"{where} {k}: an integer parameter cannot be drawn from "
+                                f"{next(iter(v))} (it gives fractions); use {{ choice = [...] }} "
+                                "or { grid = [...] }")
             for c in _candidates(v, default):
                 try:
                     replace(base, **{k: c})
@@ -305,25 +497,9 @@ class SweepSpec:
     def _check_names(self, table, name):
         """Build the controller / differentiator with each candidate option value (the
         errors of simulate()'s own constructors, with the key named)."""
-        from ..control.registry import controller_names
-        from ..differentiators.registry import method_names
         from ..plant import BenchParams
         from ..simulation import api, controllers
 
-        known = (controller_names(loop=True) if table == "controller"
-                 else method_names(loop=True) + ["exact"])
-        key = name.strip().lower().replace("-", "_")
-        if key not in known:
-            try:  # aliases ("classic") resolve through the registry
-                from ..control.registry import get_controller
-                from ..differentiators.registry import get_method
-
-                info = (get_controller if table == "controller" else get_method)(name)
-            except ValueError as exc:
-                raise SpecError(f"{self.source}: [sweep] {table} = {name!r}: {exc}") from None
-            if info.name not in known:
-                raise SpecError(f"{self.source}: [sweep] {table} = {name!r}: no compiled "
-                                f"closed-loop kernel; choose from {known}")
         opts = self._options_for(table, name)
         bases = {k: _candidates(v, None) for k, v in opts.items()}
         probe = {k: c[0] for k, c in bases.items()}
@@ -362,23 +538,29 @@ class SweepSpec:
     def _expand(self):
         """The combinations: the product of the axes, where a grid of ``[controller.NAME]``
         (or ``[differentiator.NAME]``) varies only the combinations that use NAME (the others
-        get None for it and are kept once, not repeated per grid value)."""
+        get None for it once, not repeated per grid value). Built axis by axis without the
+        full product (its order: the last axis varies fastest)."""
         sw = self.doc["sweep"]
         axes = [(k, self._axis_values(sw, k)) for k in _AXIS_KEYS] + self._grid_keys()
-        names = [a for a, _ in axes]
-        combos, seen, n_product = [], set(), 0
-        for vals in itertools.product(*[v for _, v in axes]):
-            n_product += 1
-            c = dict(zip(names, vals, strict=True))
-            for k in names:
-                table, _, rest = k.partition(".")
-                if table in ("controller", "differentiator") and "." in rest \
-                        and rest.split(".", 1)[0] != c[table]:
-                    c[k] = None
-            key = json.dumps(c, sort_keys=True)
-            if key not in seen:
-                seen.add(key)
-                combos.append(c)
+        combos, n_product = [], 1
+        for _, v in axes:
+            n_product *= len(v)
+
+        def grow(i, c):
+            if i == len(axes):
+                combos.append(dict(c))
+                return
+            k, vals = axes[i]
+            table, _, rest = k.partition(".")
+            if table in ("controller", "differentiator") and "." in rest \
+                    and rest.split(".", 1)[0] != c[table]:
+                vals = [None]
+            for v in vals:
+                c[k] = v
+                grow(i + 1, c)
+            del c[k]
+
+        grow(0, {})
         #: True when named grids made the product repeat combinations (see _expand)
         self.pruned = len(combos) < n_product
         return combos
@@ -486,7 +668,7 @@ class SweepSpec:
                 "sensor_params": replace(SensorParams(), **pick["sensors"]),
                 "controller_options": pick["controller"] or None,
                 "differentiator_options": pick["differentiator"] or None,
-                "delay": bool(s["delay"])}
+                "delay": bool(s["delay"]), "metrics_from": self.metrics_from}
 
 
 def _draw(val, default, rng, grid_value):
