@@ -91,6 +91,8 @@ def sweep(spec_path, out_dir, scheduler, workers, force):
     except SpecError as exc:
         raise InputError(str(exc)) from None
     con = console()
+    if spec.window_warning:
+        con.print(f"warning: {spec.window_warning}", soft_wrap=True)
     state = {"t0": None, "n0": 0}
     try:
         with _progress(con, spec.n_runs) as prog:
@@ -116,12 +118,20 @@ def sweep(spec_path, out_dir, scheduler, workers, force):
         raise InputError(f"--out {out_dir}: cannot write there ({exc.strerror or exc})"
                          ) from None
     except KeyboardInterrupt:
-        n = len(load_results(out_dir)) if (out_dir / "runs").is_dir() else 0
+        try:
+            n = len(load_results(out_dir, spec)) if (out_dir / "runs").is_dir() else 0
+        except (SpecError, OSError):
+            n = 0
         con.print(f"interrupted: {n} of {spec.n_runs} runs are saved in {out_dir}/runs "
                   f"(complete files only). Resume with the same command: ehservo sweep "
                   f"{spec_path} --out {out_dir}", soft_wrap=True)
         raise SystemExit(130) from None
-    tab, figs = write_summary(df, out_dir)
+    try:
+        tab, figs = write_summary(df, out_dir)
+    except OSError as exc:
+        raise InputError(f"--out {out_dir}: the {len(df)} runs are saved in {out_dir}/runs, but "
+                         f"the summary and figures cannot be written ({exc.strerror or exc})"
+                         ) from None
     print_summary(con, tab)
     counts = df["status"].value_counts().to_dict()
     con.print(f"{len(df)} runs: " + ", ".join(f"{k} {v}" for k, v in counts.items())
@@ -148,7 +158,7 @@ def tune(spec_path, out_dir, scheduler, workers):
     from ..io.atomic import OutputPathError
     from ..sweep import SpecError
     from ..sweep.engine import check_out_dir
-    from ..sweep.tune import TuneSpec
+    from ..sweep.tune import NoImprovement, TuneInterrupted, TuneSpec
     from ..sweep.tune import tune as run_tune
 
     try:
@@ -174,9 +184,20 @@ def tune(spec_path, out_dir, scheduler, workers):
 
         try:
             res = run_tune(ts, out=out_dir, scheduler=scheduler, workers=workers, progress=cb)
+        except TuneInterrupted as exc:
+            prog.stop()
+            wrote = ", ".join(str(p) for p in exc.paths) or "nothing (no trial finished)"
+            con.print(f"interrupted: {exc}; wrote {wrote}", soft_wrap=True)
+            raise SystemExit(130) from None
+        except NoImprovement as exc:
+            prog.stop()
+            con.print(f"error: {exc}", soft_wrap=True)
+            raise SystemExit(1) from None
         except OSError as exc:
             raise InputError(f"--out {out_dir}: cannot write there ({exc.strerror or exc})"
                              ) from None
+        except OutputPathError as exc:
+            raise InputError(f"--out: {exc}") from None
         except (RuntimeError, SpecError) as exc:
             raise InputError(str(exc)) from None
     con.print("best gains: " + ", ".join(f"{k} = {v:.4g}" for k, v in res["gains"].items())

@@ -25,7 +25,7 @@ MAX_TOML_BYTES = 256 * 1024
 #: deepest nesting of arrays and inline tables (a table header [a] counts one level)
 MAX_TOML_DEPTH = 16
 #: most parts of one dotted key (a.b.c has 3)
-MAX_TOML_KEY_PARTS = 16
+MAX_TOML_KEY_PARTS = 8
 
 # strings (multi-line first) and comments, in the order TOML reads them: a '#' inside a
 # string is consumed with the string, a quote inside a comment with the comment

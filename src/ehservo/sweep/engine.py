@@ -559,11 +559,19 @@ def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batc
     batch = _check_batch(batch, "batch")
     batch = batch if batch is not None else spec.batch
     check_scheduler(scheduler)
-    if out is None:
-        return _run(spec, None, scheduler, workers, batch, progress, force)
-    out = check_out_dir(out)
-    with _folder_lock(out):
-        return _run(spec, out, scheduler, workers, batch, progress, force)
+    if out is not None:
+        out = check_out_dir(out)
+    # a scheduler given by address is reached before anything in out is made, deleted or
+    # written
+    client = connect(scheduler, workers)[0] if isinstance(scheduler, str) else None
+    try:
+        if out is None:
+            return _run(spec, None, client or scheduler, workers, batch, progress, force)
+        with _folder_lock(out):
+            return _run(spec, out, client or scheduler, workers, batch, progress, force)
+    finally:
+        if client is not None:
+            client.close()
 
 
 def check_scheduler(scheduler):
@@ -582,30 +590,21 @@ def check_scheduler(scheduler):
 
 
 def _run(spec, out, scheduler, workers, batch, progress, force):
-    # a scheduler given by address is reached before anything in out is deleted or written
-    client = None
-    if isinstance(scheduler, str):
-        client, _ = connect(scheduler, workers)
-    try:
-        done_df = None
-        runs_dir = None
-        if out is not None:
-            runs_dir = _prepare_dir(spec, out, force)
-            done_df = load_results(out, spec)
-            have = set(done_df["run"].tolist()) if len(done_df) else set()
-            todo = [i for i in range(spec.n_runs) if i not in have]
-        else:
-            todo = list(range(spec.n_runs))
-        frames = [done_df] if done_df is not None and len(done_df) else []
-        done = spec.n_runs - len(todo)
-        if progress:
-            progress(done, spec.n_runs)
-        if todo:
-            frames += _compute(spec, todo, runs_dir, client if client is not None
-                               else scheduler, workers, batch, progress, done)
-    finally:
-        if client is not None:
-            client.close()
+    done_df = None
+    runs_dir = None
+    if out is not None:
+        runs_dir = _prepare_dir(spec, out, force)
+        done_df = load_results(out, spec)
+        have = set(done_df["run"].tolist()) if len(done_df) else set()
+        todo = [i for i in range(spec.n_runs) if i not in have]
+    else:
+        todo = list(range(spec.n_runs))
+    frames = [done_df] if done_df is not None and len(done_df) else []
+    done = spec.n_runs - len(todo)
+    if progress:
+        progress(done, spec.n_runs)
+    if todo:
+        frames += _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done)
     import pandas as pd
 
     df = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()

@@ -16,6 +16,11 @@ Cost of a trial [m]: the 95th percentile over the draws of the maximum tracking 
 diverged or failed run is ruled out (cost reported as inf; the optimiser is told 1 m plus
 the fraction of bad runs, worse than any finite cost).
 
+The first trial is the controller's default gains (the spec's [controller] constants, the
+law's own values for the searched gains); ``tuned.toml`` is written only when a trial beats
+it (else :class:`NoImprovement`). Ctrl-C (KeyboardInterrupt) writes the trials finished so
+far, and the best of them when it beats the defaults, then raises :class:`TuneInterrupted`.
+
 Optimiser: Optuna's TPE sampler (seeded with the spec's seed). Why Optuna rather than
 scipy.optimize: the cost is a black box over a small box of gains with cliffs (divergence)
 and a budget of a few dozen trials; TPE is global, takes bounds and log scales natively,
@@ -30,16 +35,37 @@ from __future__ import annotations
 import copy
 import json
 import math
+import os
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from ..io import SignalFileError, read_toml
 from ..io.atomic import atomic_file
-from .engine import _batches, check_out_dir, run_batch
+from .engine import _batches, _folder_lock, check_out_dir, check_scheduler, run_batch
 from .spec import SpecError, SweepSpec
 
-__all__ = ["TuneSpec", "robust_cost", "tune"]
+__all__ = ["NoImprovement", "TuneInterrupted", "TuneSpec", "robust_cost", "tune"]
+
+
+class NoImprovement(RuntimeError):
+    """No trial beat the controller's default gains: ``tuned.toml`` is not written (the
+    trials are, in ``trials.csv``). ``result`` holds the tuning's result dict."""
+
+    def __init__(self, msg, result):
+        super().__init__(msg)
+        self.result = result
+
+
+class TuneInterrupted(KeyboardInterrupt):
+    """Ctrl-C during the trials; what was finished is written. ``result`` holds the result
+    dict of the finished trials (None when none finished), ``paths`` the files written."""
+
+    def __init__(self, msg, result, paths):
+        super().__init__(msg)
+        self.result = result
+        self.paths = paths
 
 _TUNE_KEYS = {"trials", "runs", "tv_weight", "parallel"}
 
@@ -84,7 +110,8 @@ class TuneSpec:
                          ("parallel", self.parallel, 1)):
             if not (isinstance(v, int) and not isinstance(v, bool) and v >= lo):
                 raise SpecError(f"{source}: [tune] {k}: an integer >= {lo}, got {v!r}")
-        if not (isinstance(self.tv_weight, (int, float)) and self.tv_weight >= 0):
+        if not (isinstance(self.tv_weight, (int, float)) and not isinstance(self.tv_weight, bool)
+                and math.isfinite(self.tv_weight) and self.tv_weight >= 0):
             raise SpecError(f"{source}: [tune] tv_weight: a number >= 0 [m s], "
                             f"got {self.tv_weight!r}")
         if not t:
@@ -102,10 +129,17 @@ class TuneSpec:
             raise SpecError(f"{source}: [sweep] controller: tune one controller at a time")
         sw["runs"] = self.runs
         ctrl = doc.setdefault("controller", {})
+        name = sw.get("controller", "backstepping")
         for k in self.bounds:
             if k in ctrl:
                 raise SpecError(f"{source}: [tune] {k}: also set in [controller]; "
                                 "give it in one place")
+            for sub_name, sub in ctrl.items():
+                if isinstance(sub, dict) and k in sub and sub_name.strip().lower().replace(
+                        "-", "_") == str(name).strip().lower().replace("-", "_"):
+                    raise SpecError(f"{source}: [tune] {k}: also set in [controller."
+                                    f"{sub_name}] (it would fix {k} in every trial); give it "
+                                    "in one place")
         self.doc = doc
         # validates the sweep part, and the gains at both bounds
         self.base = SweepSpec(doc, source)
@@ -127,7 +161,39 @@ class TuneSpec:
         doc["controller"].update({k: float(v) for k, v in gains.items()})
         if seed is not None:
             doc["sweep"]["seed"] = int(seed)
-        return SweepSpec(doc, self.source)
+        spec = SweepSpec(doc, self.source)
+        ran = spec._options_for("controller", spec.combos[0]["controller"])
+        for k, v in gains.items():  # the runs use these very values
+            if ran.get(k) != float(v):
+                raise SpecError(f"{self.source}: [tune] {k}: the runs would use "
+                                f"{ran.get(k)!r}, not the trial's {float(v)!r}")
+        return spec
+
+    def fixed_options(self) -> dict:
+        """The controller options the spec fixes (constants of [controller] and
+        [controller.NAME]), name -> value: what ``tuned.toml`` carries beside the gains."""
+        name = self.base.combos[0]["controller"]
+        return {k: v for k, v in self.base._options_for("controller", name).items()
+                if not isinstance(v, dict)}
+
+    def default_gains(self) -> dict | None:
+        """The searched gains' values in the controller the spec builds without them (the
+        law's defaults, given the fixed options), or None when they cannot be read."""
+        from ..simulation import controllers
+
+        name = self.base.combos[0]["controller"]
+        opts = self.base._options_for("controller", name)
+        if any(isinstance(v, dict) for v in opts.values()):
+            return None  # drawn options: no single default controller
+        try:
+            law = controllers.make(name, self.base.nominal_plant(), None, opts).law
+        except (ValueError, TypeError):
+            return None
+        vals = {k: getattr(law, k, None) for k in self.bounds}
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                   and math.isfinite(v) for v in vals.values()):
+            return None
+        return {k: float(v) for k, v in vals.items()}
 
 
 def robust_cost(df, tv_weight: float = 1e-4) -> float:
@@ -210,8 +276,10 @@ def tune(spec, out=None, scheduler=None, workers=None, *, progress=None) -> dict
     -------
     dict
         ``gains`` (the best, for ``simulate(..., controller_options=...)``), ``cost`` [m],
-        ``default_cost`` [m] (the controller's own defaults on the same draws) and
-        ``trials`` (DataFrame: ``trial``, the gains, ``cost_m`` [m], ``bad_fraction``).
+        ``default_cost`` [m] (the controller's own defaults on the same draws: trial 0),
+        ``improved`` (True: the best trial beats the defaults) and ``trials`` (DataFrame:
+        ``trial``, the gains, ``cost_m`` [m], ``bad_fraction``, ``defaults``: the default
+        gains' trial).
 
     Raises
     ------
@@ -219,11 +287,19 @@ def tune(spec, out=None, scheduler=None, workers=None, *, progress=None) -> dict
         For a bad spec, naming the key.
     RuntimeError
         When every trial diverged or failed.
+    NoImprovement
+        (a RuntimeError) When no trial beats the default gains: trials.csv and the figure
+        are written, tuned.toml is not.
+    TuneInterrupted
+        (a KeyboardInterrupt) On Ctrl-C, after writing the finished trials (and tuned.toml
+        when the best of them beats the defaults).
+    TypeError
+        For a ``scheduler`` that is not None, an address or a client.
     OutputPathError
         When ``out`` exists and is not a folder, or is a dangling symlink (before any trial).
+    OSError
+        When no file can be created in ``out`` (checked before any trial).
     """
-    import optuna
-    import pandas as pd
 
     from .spec import load_spec  # noqa: F401  (same error types)
 
@@ -238,48 +314,121 @@ def tune(spec, out=None, scheduler=None, workers=None, *, progress=None) -> dict
         ts = spec
     else:
         ts = TuneSpec(spec)
-    if out is not None:
-        check_out_dir(out)  # before the trials, not after them
+    check_scheduler(scheduler)
+    if out is None:
+        return _tune(ts, None, scheduler, workers, progress)
+    out = check_out_dir(out)  # before the trials, not after them
+    with _folder_lock(out):
+        _check_writable(out)
+        return _tune(ts, out, scheduler, workers, progress)
+
+
+def _check_writable(out: Path):
+    """OSError (naming the folder) unless a file can be created in ``out``: a read-only
+    folder fails here, not after the trials."""
+    import tempfile
+
+    with tempfile.NamedTemporaryFile(dir=out, prefix=".tune-probe-") as fh:
+        fh.write(b"x")  # a byte: a full disk or a file-size limit fails here too
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def _result(ts, records, default_cost):
+    import pandas as pd
+
+    hist = pd.DataFrame(records)
+    if not len(hist):
+        return None
+    fin = hist[np.isfinite(hist["cost_m"])]
+    if not len(fin):
+        return {"gains": {}, "cost": math.inf, "default_cost": default_cost, "trials": hist,
+                "improved": False}
+    best = fin.loc[fin["cost_m"].idxmin()]
+    cost = float(best["cost_m"])
+    return {"gains": {g: float(best[g]) for g in ts.bounds}, "cost": cost,
+            "default_cost": default_cost, "trials": hist,
+            "improved": not (math.isfinite(default_cost) and cost >= default_cost)}
+
+
+def _tune(ts, out, scheduler, workers, progress):
+    import optuna
+
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     sampler = optuna.samplers.TPESampler(seed=ts.base.seed, n_startup_trials=min(
         10, max(1, ts.trials // 3)))
     study = optuna.create_study(direction="minimize", sampler=sampler)
+    defaults = ts.default_gains()
+    if defaults is not None:  # trial 0: the default gains, on the same draws
+        study.enqueue_trial(defaults, skip_if_exists=True)
     client, cluster = _client(scheduler, workers)
     own = isinstance(scheduler, str)
     records = []
+    default_cost = math.nan
+    interrupted = False
     try:
-        default_cost = robust_cost(evaluate(client, [ts.base])[0], ts.tv_weight)
+        if defaults is None:
+            default_cost = robust_cost(evaluate(client, [ts.base])[0], ts.tv_weight)
         done = 0
         while done < ts.trials:
             k = min(ts.parallel, ts.trials - done)
             trials = [study.ask() for _ in range(k)]
-            gains = [{g: t.suggest_float(g, lo, hi, log=lo > 0)
-                      for g, (lo, hi) in ts.bounds.items()} for t in trials]
+            with warnings.catch_warnings():  # trial 0's defaults may lie outside the bounds
+                warnings.filterwarnings("ignore", message="Fixed parameter")
+                gains = [{g: t.suggest_float(g, lo, hi, log=lo > 0)
+                          for g, (lo, hi) in ts.bounds.items()} for t in trials]
             dfs = evaluate(client, [ts.with_gains(g) for g in gains])
             for t, g, df in zip(trials, gains, dfs, strict=True):
                 c = robust_cost(df, ts.tv_weight)
                 bad = float((df["status"] != "ok").mean())
                 study.tell(t, c if math.isfinite(c) else 1.0 + bad)
-                records.append({"trial": t.number, **g, "cost_m": c, "bad_fraction": bad})
+                records.append({"trial": t.number, **g, "cost_m": c, "bad_fraction": bad,
+                                "defaults": defaults is not None and t.number == 0})
+                if defaults is not None and t.number == 0:
+                    default_cost = c
             done += k
             if progress:
                 best = min((r["cost_m"] for r in records), default=math.inf)
                 progress(done, ts.trials, best)
+    except KeyboardInterrupt:
+        interrupted = True
     finally:
         if cluster is not None or own:
             client.close()
         if cluster is not None:
             cluster.close()
-    hist = pd.DataFrame(records)
-    fin = hist[np.isfinite(hist["cost_m"])]
-    if not len(fin):
+    res = _result(ts, records, default_cost)
+    if interrupted:
+        paths = write_outputs(ts, res, out) if out is not None and res is not None else []
+        n = 0 if res is None else len(res["trials"])
+        raise TuneInterrupted(f"interrupted after {n} of {ts.trials} trials", res, paths)
+    if not math.isfinite(res["cost"]):
         raise RuntimeError("every trial diverged or failed; narrow the [tune] bounds")
-    best = fin.loc[fin["cost_m"].idxmin()]
-    res = {"gains": {g: float(best[g]) for g in ts.bounds}, "cost": float(best["cost_m"]),
-           "default_cost": default_cost, "trials": hist}
     if out is not None:
-        write_outputs(ts, res, Path(out))
+        write_outputs(ts, res, out)
+    if not res["improved"]:
+        raise NoImprovement(
+            f"no trial beat the controller's default gains (robust cost "
+            f"{res['default_cost'] * 1e3:.4f} mm; best other trial "
+            f"{_best_other(res) * 1e3:.4f} mm); tuned.toml not written"
+            + (f" (trials.csv is, in {out})" if out is not None else ""), res)
     return res
+
+
+def _best_other(res) -> float:
+    h = res["trials"]
+    c = h.loc[~h["defaults"].astype(bool), "cost_m"].to_numpy(float)
+    c = c[np.isfinite(c)]
+    return float(c.min()) if len(c) else math.inf
+
+
+def _toml_value(v) -> str:
+    """``v`` (a number, bool or string option) as a TOML value."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(float(v)) if isinstance(v, float) else str(v)
+    return json.dumps(str(v))
 
 
 def _atomic(path: Path, write):
@@ -295,9 +444,8 @@ def write_outputs(ts: TuneSpec, res: dict, out: Path) -> list:
     import matplotlib.pyplot as plt
 
     out.mkdir(parents=True, exist_ok=True)
-    ctrl = ts.doc["sweep"].get("controller", "backstepping")
-    const = {k: v for k, v in ts.doc.get("controller", {}).items()
-             if isinstance(v, (int, float)) and not isinstance(v, bool)}
+    ctrl = ts.base.combos[0]["controller"]
+    const = ts.fixed_options()
     lines = [f"# ehservo tune: {ctrl}, best of {len(res['trials'])} trials on "
              f"{ts.runs} draws (seed {ts.base.seed})",
              f"# robust cost {res['cost']:.6g} m (p95 max |e| + {ts.tv_weight:g} m s x p95 "
@@ -305,11 +453,13 @@ def write_outputs(ts: TuneSpec, res: dict, out: Path) -> list:
              "# use: simulate(..., controller_options=tomllib.load(f)['controller'])",
              "[controller]"]
     for k, v in {**const, **res["gains"]}.items():
-        lines.append(f"{k} = {float(v)!r}")
+        lines.append(f"{k} = {_toml_value(v)}")
     text = "\n".join(lines) + "\n"
-    paths = [out / "tuned.toml", out / "trials.csv", out / "tune_cost.png"]
-    _atomic(paths[0], lambda p: p.write_text(text))
-    _atomic(paths[1], lambda p: res["trials"].to_csv(p, index=False))
+    paths = [out / "trials.csv", out / "tune_cost.png"]
+    _atomic(paths[0], lambda p: res["trials"].to_csv(p, index=False))
+    if res.get("improved", True):
+        paths.insert(0, out / "tuned.toml")
+        _atomic(paths[0], lambda p: p.write_text(text))
     h = res["trials"]
     fig, ax = plt.subplots(figsize=(7, 4))
     c = h["cost_m"].to_numpy(float)
@@ -326,6 +476,6 @@ def write_outputs(ts: TuneSpec, res: dict, out: Path) -> list:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    _atomic(paths[2], lambda p: fig.savefig(p, dpi=100))
+    _atomic(paths[-1], lambda p: fig.savefig(p, dpi=100))
     plt.close(fig)
     return paths
