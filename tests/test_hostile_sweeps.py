@@ -522,3 +522,88 @@ def test_16_disk_full_while_figures_are_written_exit_2_runs_kept(tmp_path, clien
     assert r.returncode == 2, r.stdout + r.stderr
     assert "summary and figures cannot be written" in r.stderr and "Traceback" not in r.stderr
     assert len(load_results(out)) == 2
+
+
+# ---- 13: dead workers ------------------------------------------------------------------------
+
+def test_13_a_worker_killed_mid_task_gives_error_rows_and_the_sweep_goes_on(tmp_path):
+    import dask
+    from distributed import Client, LocalCluster
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=50)
+    c = Client(cluster)
+    killed = []
+
+    def kill(done, total):
+        if done and not killed:  # both workers are busy with their next batch: kill them
+            for pid in c.run(os.getpid).values():
+                os.kill(pid, signal.SIGKILL)
+            killed.append(True)
+
+    try:
+        df = run_sweep(spec_with(sweep={"runs": 12, "duration": 8.0}), out=tmp_path / "X",
+                       scheduler=c, batch=2, progress=kill)
+    finally:
+        c.close()
+        cluster.close()
+    assert killed and sorted(df["run"]) == list(range(12))
+    lost = df[df["error"].str.contains("KilledWorker")]
+    assert len(lost) >= 1 and set(lost["status"]) == {"error"}
+    saved = load_results(tmp_path / "X")
+    assert set(saved["status"]) == {"ok"} and set(saved["run"]).isdisjoint(lost["run"])
+    assert len(saved) + len(lost) == 12
+
+
+def test_13_all_workers_dead_is_an_error_not_a_hang(tmp_path, monkeypatch):
+    from distributed import Client, LocalCluster
+
+    import ehservo.sweep.engine as engine
+
+    monkeypatch.setattr(engine, "NO_WORKER_TIMEOUT_S", 3.0)
+    cluster = LocalCluster(n_workers=0, processes=True, dashboard_address=None,
+                           silence_logs=50)
+    env = {**os.environ, "PYTHONPATH": SRC}
+    worker = subprocess.Popen([sys.executable, "-m", "dask", "worker", cluster.scheduler_address,
+                               "--no-nanny", "--nthreads", "1"], env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    c = Client(cluster)
+    try:
+        c.wait_for_workers(1, timeout=120)
+
+        def kill(done, total):
+            if done:
+                worker.kill()
+
+        t = time.monotonic()
+        with pytest.raises(SpecError, match="no Dask worker for 3 s"):
+            run_sweep(spec_with(sweep={"runs": 8, "duration": 4.0}), out=tmp_path / "X",
+                      scheduler=c, batch=2, progress=kill)
+        assert time.monotonic() - t < 120
+        assert len(load_results(tmp_path / "X")) >= 2  # what finished is saved
+    finally:
+        worker.kill()
+        worker.wait()
+        c.close()
+        cluster.close()
+
+
+# ---- 20: Ctrl-C to the terminal's process group ---------------------------------------------
+
+def test_20_ctrl_c_to_the_process_group_exit_130_without_worker_tracebacks(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text(SHORT_TOML.replace("runs = 2", "runs = 60\nbatch = 2"))
+    out = tmp_path / "X"
+    env = {**os.environ, "PYTHONPATH": SRC}
+    proc = subprocess.Popen([sys.executable, "-m", "ehservo.cli", "sweep", str(spec), "--out",
+                             str(out), "--workers", "2"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and not list(out.glob("runs/part-*.parquet")):
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGINT)  # as a Ctrl-C in a terminal: every process of the group
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stdout + stderr
+    assert "interrupted" in stdout
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr[-3000:]

@@ -133,6 +133,10 @@ def sweep(spec_path, out_dir, scheduler, workers, force):
                          f"the summary and figures cannot be written ({exc.strerror or exc})"
                          ) from None
     print_summary(con, tab)
+    lost = int(df["error"].str.contains("not saved, a resume runs it again").sum())
+    if lost:
+        con.print(f"{lost} runs were lost with a Dask worker that died (status error, not "
+                  "saved): rerun the same command to compute them", soft_wrap=True)
     counts = df["status"].value_counts().to_dict()
     con.print(f"{len(df)} runs: " + ", ".join(f"{k} {v}" for k, v in counts.items())
               + f"; wrote {out_dir}/runs/, {out_dir}/summary.csv and {len(figs)} figures in "

@@ -102,8 +102,8 @@ def run_batch(doc, indices: list) -> list:
     Parameters
     ----------
     doc : SweepSpec or dict
-        The validated spec (what :func:`run_sweep` sends, once per worker: the task does
-        not parse or validate it again), or the spec as a plain dict
+        The validated spec (what :func:`run_sweep` sends, pickled with each task: it is not
+        parsed or validated again), or the spec as a plain dict
         (``json.loads(spec.canonical())``), validated here.
     indices : list of int
         Global run indices to simulate, each in ``0 .. n_runs - 1``.
@@ -652,6 +652,26 @@ def _local_cluster_settings():
             os.environ[_TRIM] = inherited
 
 
+@contextlib.contextmanager
+def _workers_without_sigint():
+    """SIGINT blocked in the threads started meanwhile (the cluster's event loop) and so in
+    the worker processes they spawn, restarted ones included: a Ctrl-C to the terminal's
+    process group reaches this process only, which stops the sweep cleanly (exit 130),
+    instead of every worker printing a KeyboardInterrupt traceback. A Ctrl-C meanwhile is
+    held, then delivered to this thread when the mask is restored."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 def connect(scheduler=None, workers=None):
     """A Dask client for a sweep, and the cluster it started (if any).
 
@@ -679,7 +699,7 @@ def connect(scheduler=None, workers=None):
 
     if scheduler is None:
         n = workers or os.cpu_count() or 1
-        with _local_cluster_settings():
+        with _local_cluster_settings(), _workers_without_sigint():
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                    dashboard_address=None, silence_logs=40)
         return Client(cluster), cluster
@@ -691,27 +711,66 @@ def connect(scheduler=None, workers=None):
     return scheduler, None
 
 
+#: seconds without any Dask worker (all died, none restarted) before a sweep gives up
+NO_WORKER_TIMEOUT_S = 60.0
+
+
+def _lost_rows(spec, chunk, exc):
+    """Error rows for the runs of a task whose worker died (not saved: a resume retries)."""
+    rows = []
+    for i in chunk:
+        r = spec.run(int(i))
+        row = {"run": r.run, "combo": r.combo, "draw": r.draw, "seed": r.seed, **r.settings}
+        row.update({m: math.nan for m in _metric_names()})
+        row.update(diverged=False, status="error",
+                   error=f"{type(exc).__name__}: the Dask worker running this run died "
+                         f"({exc}); not saved, a resume runs it again")
+        rows.append(row)
+    return rows
+
+
 def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done):
-    from distributed import as_completed
+    from distributed import wait
 
     client, cluster = connect(scheduler, workers)
     own_client = scheduler is None
     frames = []
     try:
         n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
-        # the parsed spec goes to the workers once (no task parses or validates it again)
-        spec_f = client.scatter(spec, broadcast=True, hash=False)
         chunks = _batches(todo, batch, n_workers)
-        futures = [client.submit(run_batch, spec_f, c, pure=False) for c in chunks]
-        for fut in as_completed(futures):
-            rows = fut.result()
-            df = _frame(rows, spec)
-            if runs_dir is not None:
-                _write_part(df, spec, runs_dir)
-            frames.append(df)
-            done += len(rows)
-            if progress:
-                progress(done, spec.n_runs)
+        # the parsed spec travels with each task (pickled: no task parses or validates it)
+        futures = {client.submit(run_batch, spec, c, pure=False): c for c in chunks}
+        pending = set(futures)
+        idle_since = None
+        while pending:
+            try:
+                finished = wait(pending, timeout=2.0, return_when="FIRST_COMPLETED").done
+            except TimeoutError:
+                finished = set()
+            if not finished:  # a watchdog: with no worker at all, nothing ever finishes
+                if client.nthreads():
+                    idle_since = None
+                elif idle_since is None:
+                    idle_since = time.monotonic()
+                elif time.monotonic() - idle_since > NO_WORKER_TIMEOUT_S:
+                    raise SpecError(f"no Dask worker for {NO_WORKER_TIMEOUT_S:g} s (all died "
+                                    "and none was restarted); the finished runs are saved, "
+                                    "resume with the same command")
+                continue
+            for fut in finished:
+                pending.discard(fut)
+                saved = True
+                try:
+                    rows = fut.result()
+                except Exception as exc:  # KilledWorker, lost data: the runs become rows
+                    rows, saved = _lost_rows(spec, futures[fut], exc), False
+                df = _frame(rows, spec)
+                if runs_dir is not None and saved:
+                    _write_part(df, spec, runs_dir)
+                frames.append(df)
+                done += len(rows)
+                if progress:
+                    progress(done, spec.n_runs)
     finally:
         if own_client:
             client.close()

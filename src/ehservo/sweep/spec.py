@@ -251,6 +251,11 @@ class SweepSpec:
         self._validate_params()
         self.combos = self._expand()
 
+    def __getstate__(self):  # what travels to the workers: no cached Arrow schema
+        state = dict(self.__dict__)
+        state.pop("_part_schema", None)
+        return state
+
     # ---- size ----------------------------------------------------------------------------
     def _canonical_name(self, table, name):
         """The registry's name of a controller / differentiator (``"Backstepping"`` ->
