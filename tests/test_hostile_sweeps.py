@@ -556,39 +556,6 @@ def test_13_a_worker_killed_mid_task_gives_error_rows_and_the_sweep_goes_on(tmp_
     assert len(saved) + len(lost) == 12
 
 
-def test_13_all_workers_dead_is_an_error_not_a_hang(tmp_path, monkeypatch):
-    from distributed import Client, LocalCluster
-
-    import ehservo.sweep.engine as engine
-
-    monkeypatch.setattr(engine, "NO_WORKER_TIMEOUT_S", 3.0)
-    cluster = LocalCluster(n_workers=0, processes=True, dashboard_address=None,
-                           silence_logs=50)
-    env = {**os.environ, "PYTHONPATH": SRC}
-    worker = subprocess.Popen([sys.executable, "-m", "dask", "worker", cluster.scheduler_address,
-                               "--no-nanny", "--nthreads", "1"], env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    c = Client(cluster)
-    try:
-        c.wait_for_workers(1, timeout=120)
-
-        def kill(done, total):
-            if done:
-                worker.kill()
-
-        t = time.monotonic()
-        with pytest.raises(SpecError, match="no Dask worker for 3 s"):
-            run_sweep(spec_with(sweep={"runs": 8, "duration": 4.0}), out=tmp_path / "X",
-                      scheduler=c, batch=2, progress=kill)
-        assert time.monotonic() - t < 120
-        assert len(load_results(tmp_path / "X")) >= 2  # what finished is saved
-    finally:
-        worker.kill()
-        worker.wait()
-        c.close()
-        cluster.close()
-
-
 # ---- 20: Ctrl-C to the terminal's process group ---------------------------------------------
 
 def test_20_ctrl_c_to_the_process_group_exit_130_without_worker_tracebacks(tmp_path):

@@ -620,6 +620,9 @@ def _local_cluster_settings():
     """Dask settings while a sweep starts its own LocalCluster (a cluster given by address
     or as a Client keeps its own).
 
+    * Workers that ignore SIGINT (preload :mod:`ehservo.sweep._sigint`): a Ctrl-C to the
+      terminal's process group stops the sweep in this process (exit 130) without a
+      KeyboardInterrupt traceback from every worker.
     * No statistical profiler in the workers: it samples the task thread's stack every
       10 ms for the dashboard, and this cluster has no dashboard.
     * Workers without Dask's ``MALLOC_TRIM_THRESHOLD_=65536`` (its nanny sets it so that
@@ -644,32 +647,15 @@ def _local_cluster_settings():
     if drop:
         del os.environ[_TRIM]
     try:
+        preload = list(dask.config.get("distributed.worker.preload", default=[]) or [])
         with dask.config.set({"distributed.worker.profile.enabled": False,
-                              "distributed.nanny.pre-spawn-environ": env}):
+                              "distributed.nanny.pre-spawn-environ": env,
+                              "distributed.worker.preload": preload + [
+                                  "ehservo.sweep._sigint"]}):
             yield
     finally:
         if drop:
             os.environ[_TRIM] = inherited
-
-
-@contextlib.contextmanager
-def _workers_without_sigint():
-    """SIGINT blocked in the threads started meanwhile (the cluster's event loop) and so in
-    the worker processes they spawn, restarted ones included: a Ctrl-C to the terminal's
-    process group reaches this process only, which stops the sweep cleanly (exit 130),
-    instead of every worker printing a KeyboardInterrupt traceback. A Ctrl-C meanwhile is
-    held, then delivered to this thread when the mask is restored."""
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def connect(scheduler=None, workers=None):
@@ -699,7 +685,7 @@ def connect(scheduler=None, workers=None):
 
     if scheduler is None:
         n = workers or os.cpu_count() or 1
-        with _local_cluster_settings(), _workers_without_sigint():
+        with _local_cluster_settings():
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                    dashboard_address=None, silence_logs=40)
         return Client(cluster), cluster
