@@ -12,7 +12,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-__all__ = ["write_figures"]
+__all__ = ["FiguresCancelled", "write_figures"]
 
 
 def _save(fig, path: Path, written: list):
@@ -83,7 +83,25 @@ def _lim(r, key, margin=1.5):
     return (-m, m) if m > 0 else None
 
 
-def write_figures(results: dict, out_dir: Path) -> list:
+class _Written(list):
+    """The list of written paths; raises :class:`FiguresCancelled` once ``cancel`` is set
+    (checked after each figure), so a figure thread stops within one figure."""
+
+    def __init__(self, cancel):
+        super().__init__()
+        self._cancel = cancel
+
+    def append(self, path):
+        super().append(path)
+        if self._cancel is not None and self._cancel.is_set():
+            raise FiguresCancelled
+
+
+class FiguresCancelled(Exception):
+    """Raised by :func:`write_figures` when its ``cancel`` event was set."""
+
+
+def write_figures(results: dict, out_dir: Path, cancel=None) -> list:
     """Write the figures for the runs in ``results`` (ID -> SimulationResult); returns paths.
 
     Figures (paper numbering in brackets): sine, linear law: position [2], error [3],
@@ -93,10 +111,13 @@ def write_figures(results: dict, out_dir: Path) -> list:
     [12, 14], inputs [13, 17], velocity [15] and acceleration [16] with the backstepping law;
     the desired-compensation law (not in the paper): errors and input, and its quintic error
     beside eq. (16)'s.
+
+    ``cancel``: an optional :class:`threading.Event`; once set, the next figure written
+    raises :class:`FiguresCancelled` (for a call in a thread).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    w: list = []
+    w: list = _Written(cancel)
     sla, slc = results.get("sine-linear-ard"), results.get("sine-linear-central")
     sba, sbc = results.get("sine-backstepping-ard"), results.get("sine-backstepping-central")
     qla, qba = results.get("quintic-linear-ard"), results.get("quintic-backstepping-ard")
@@ -169,4 +190,4 @@ def write_figures(results: dict, out_dir: Path) -> list:
             ax.plot(qda.t, qda.error * 1e6, lw=0.7, label="desired compensation")
             ax.legend(fontsize=8, loc="upper right")
             _save(fig, out / "quintic_error_backstepping_vs_desired_compensation.png", w)
-    return w
+    return list(w)

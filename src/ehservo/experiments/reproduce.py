@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import concurrent.futures
+import threading
 import time
 from pathlib import Path
 
@@ -78,21 +79,43 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
         r = run_experiment(exp, seed=seed, quick=quick, plant_params=plant)
         results[exp.id] = r
         metrics[exp.id] = r.metrics
-    studies = run_studies(plant, seed=seed, quick=quick)
-    studies["imperfections"] = imperfection_study(plant, seed=seed, quick=quick)  # issue 10.3
-    studies["laws"] = law_study(seed=seed, quick=quick)  # issue 18: every law, every estimate
-    seconds = time.perf_counter() - t0
-    if progress:
-        progress(total, total, "figures")
     with atomic_output_dir(final, members=OUTPUT_SET, what="out_dir") as out:
+        # the figures, the Bode plot and the sensitivity study need only the runs above: they
+        # go on in a thread (matplotlib and python-control) beside the side studies, whose
+        # compiled loops run without the GIL
+        cancel = threading.Event()
+        fig_job = _start(_figures, out=out, results=results, plant=plant, quick=quick,
+                         cancel=cancel)
+        try:
+            studies = run_studies(plant, seed=seed, quick=quick)
+            studies["imperfections"] = imperfection_study(plant, seed=seed, quick=quick)
+            studies["laws"] = law_study(seed=seed, quick=quick)  # issue 18: every law/estimate
+            seconds = time.perf_counter() - t0
+            if progress:
+                progress(total, total, "figures")
+            figures, studies["sensitivity"] = fig_job.result()
+        except BaseException:
+            cancel.set()  # stop the figures within one figure before the folder is removed
+            concurrent.futures.wait([fig_job])
+            raise
         paths = _write_outputs(out, results, metrics, studies, plant, seed, quick, command,
-                               seconds, band_job)
+                               seconds, band_job, figures)
     bands = band_job.result() if band_job is not None else None
     # the set now lives in the final folder: report the final paths
     paths = {k: ([final / p.relative_to(out) for p in v] if isinstance(v, list)
                  else final / v.relative_to(out)) for k, v in paths.items()}
     return {"results": results, "metrics": metrics, "seconds": seconds, "paths": paths,
             "bands": bands}
+
+
+def _figures(out: Path, results, plant, quick, cancel):
+    """The figures (with the Bode plot last) and the sensitivity study: (paths, study)."""
+    fig_dir = out / "figures"
+    fig_dir.mkdir()
+    figures = write_figures(results, fig_dir, cancel=cancel)
+    sens = sensitivity_study(plant, design_params(plant), results, quick)
+    write_bode(fig_dir / "sensitivity_bode.png", plant, figures)
+    return figures, sens
 
 
 def _start(fn, **kwargs) -> concurrent.futures.Future:
@@ -105,12 +128,7 @@ def _start(fn, **kwargs) -> concurrent.futures.Future:
 
 
 def _write_outputs(out: Path, results, metrics, studies, plant, seed, quick, command,
-                   seconds, bands=None) -> dict:
-    fig_dir = out / "figures"
-    fig_dir.mkdir()
-    figures = write_figures(results, fig_dir)
-    studies["sensitivity"] = sensitivity_study(plant, design_params(plant), results, quick)
-    write_bode(fig_dir / "sensitivity_bode.png", plant, figures)
+                   seconds, bands, figures) -> dict:
     if isinstance(bands, concurrent.futures.Future):  # the band, run beside the above
         bands = bands.result()
     # the linear law's lag on the sine, predicted from its closed-loop transfer function
