@@ -14,7 +14,6 @@ from ..io.atomic import atomic_output_dir, check_output_dir
 from ..plant import BenchParams, linearize
 from .band import band_lines, run_bands, write_bands_json
 from .discussion import discussion, linear_sine_error_prediction
-from .figures import write_figures
 from .imperfections import study as imperfection_study
 from .laws import law_study, law_study_lines
 from .paper import (
@@ -109,7 +108,10 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
 
 
 def _figures(out: Path, results, plant, quick, cancel):
-    """The figures (with the Bode plot last) and the sensitivity study: (paths, study)."""
+    """The figures (with the Bode plot last) and the sensitivity study: (paths, study).
+    matplotlib is imported here, in the figure thread."""
+    from .figures import write_figures
+
     fig_dir = out / "figures"
     fig_dir.mkdir()
     figures = write_figures(results, fig_dir, cancel=cancel)
