@@ -129,3 +129,28 @@ def test_help_names_units():
     r = CliRunner().invoke(main, ["run", "--help"])
     for unit in ("[mm]", "[Hz]", "[s]", "[um]", "[m/s^3]"):
         assert unit in r.output, unit
+
+
+def test_failure_beside_the_figure_thread_leaves_nothing(tmp_path, monkeypatch):
+    """The figures run in a thread beside the side studies; a failure in the studies stops
+    that thread (within one figure) before the temporary folder is removed."""
+    import threading
+
+    from ehservo.experiments import reproduce
+
+    mod = sys.modules["ehservo.experiments.reproduce"]
+
+    def boom(*a, **k):
+        raise RuntimeError("study failed")
+
+    monkeypatch.setattr(mod, "law_study", boom)
+    out = tmp_path / "res"
+    try:
+        reproduce(out, quick=True, band=False)
+    except RuntimeError as exc:
+        assert "study failed" in str(exc)
+    else:
+        raise AssertionError("no error")
+    assert not any(t.name.startswith("ehservo-figures") and t.is_alive()
+                   for t in threading.enumerate())
+    assert list(tmp_path.iterdir()) == []

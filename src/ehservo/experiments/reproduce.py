@@ -83,8 +83,8 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
         # go on in a thread (matplotlib and python-control) beside the side studies, whose
         # compiled loops run without the GIL
         cancel = threading.Event()
-        fig_job = _start(_figures, out=out, results=results, plant=plant, quick=quick,
-                         cancel=cancel)
+        fig_job = _start(_figures, name="ehservo-figures", out=out, results=results,
+                         plant=plant, quick=quick, cancel=cancel)
         try:
             studies = run_studies(plant, seed=seed, quick=quick)
             studies["imperfections"] = imperfection_study(plant, seed=seed, quick=quick)
@@ -120,9 +120,10 @@ def _figures(out: Path, results, plant, quick, cancel):
     return figures, sens
 
 
-def _start(fn, **kwargs) -> concurrent.futures.Future:
-    """``fn(**kwargs)`` in a new thread; its Future (the thread ends with the call)."""
-    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="ehservo-band")
+def _start(fn, name="ehservo-band", **kwargs) -> concurrent.futures.Future:
+    """``fn(**kwargs)`` in a new thread named ``name``; its Future (the thread ends with the
+    call)."""
+    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix=name)
     try:
         return pool.submit(fn, **kwargs)
     finally:
