@@ -61,7 +61,8 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
     dict
         ``results`` (ID -> SimulationResult), ``metrics``, ``paths``, ``seconds``
         (wall-clock time of the experiments and the side studies; the band's runs go on
-        beside them and the figures, in other threads) and ``bands``.
+        beside them, and the figures, the Bode plot and the sensitivity study beside the
+        side studies, in other threads) and ``bands``.
     """
     final = Path(out_dir)
     check_output_dir(final, what="out_dir")  # refuse an unusable folder before simulating
