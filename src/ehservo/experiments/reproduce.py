@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import concurrent.futures
+import threading
 import time
 from pathlib import Path
 
@@ -13,7 +14,6 @@ from ..io.atomic import atomic_output_dir, check_output_dir
 from ..plant import BenchParams, linearize
 from .band import band_lines, run_bands, write_bands_json
 from .discussion import discussion, linear_sine_error_prediction
-from .figures import write_figures
 from .imperfections import study as imperfection_study
 from .laws import law_study, law_study_lines
 from .paper import (
@@ -61,7 +61,8 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
     dict
         ``results`` (ID -> SimulationResult), ``metrics``, ``paths``, ``seconds``
         (wall-clock time of the experiments and the side studies; the band's runs go on
-        beside them and the figures, in other threads) and ``bands``.
+        beside them, and the figures, the Bode plot and the sensitivity study beside the
+        side studies, in other threads) and ``bands``.
     """
     final = Path(out_dir)
     check_output_dir(final, what="out_dir")  # refuse an unusable folder before simulating
@@ -78,15 +79,27 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
         r = run_experiment(exp, seed=seed, quick=quick, plant_params=plant)
         results[exp.id] = r
         metrics[exp.id] = r.metrics
-    studies = run_studies(plant, seed=seed, quick=quick)
-    studies["imperfections"] = imperfection_study(plant, seed=seed, quick=quick)  # issue 10.3
-    studies["laws"] = law_study(seed=seed, quick=quick)  # issue 18: every law, every estimate
-    seconds = time.perf_counter() - t0
-    if progress:
-        progress(total, total, "figures")
     with atomic_output_dir(final, members=OUTPUT_SET, what="out_dir") as out:
+        # the figures, the Bode plot and the sensitivity study need only the runs above: they
+        # go on in a thread (matplotlib and python-control) beside the side studies, whose
+        # compiled loops run without the GIL
+        cancel = threading.Event()
+        fig_job = _start(_figures, name="ehservo-figures", out=out, results=results,
+                         plant=plant, quick=quick, cancel=cancel)
+        try:
+            studies = run_studies(plant, seed=seed, quick=quick)
+            studies["imperfections"] = imperfection_study(plant, seed=seed, quick=quick)
+            studies["laws"] = law_study(seed=seed, quick=quick)  # issue 18: every law/estimate
+            seconds = time.perf_counter() - t0
+            if progress:
+                progress(total, total, "figures")
+            figures, studies["sensitivity"] = fig_job.result()
+        except BaseException:
+            cancel.set()  # stop the figures within one figure before the folder is removed
+            concurrent.futures.wait([fig_job])
+            raise
         paths = _write_outputs(out, results, metrics, studies, plant, seed, quick, command,
-                               seconds, band_job)
+                               seconds, band_job, figures)
     bands = band_job.result() if band_job is not None else None
     # the set now lives in the final folder: report the final paths
     paths = {k: ([final / p.relative_to(out) for p in v] if isinstance(v, list)
@@ -95,9 +108,23 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
             "bands": bands}
 
 
-def _start(fn, **kwargs) -> concurrent.futures.Future:
-    """``fn(**kwargs)`` in a new thread; its Future (the thread ends with the call)."""
-    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="ehservo-band")
+def _figures(out: Path, results, plant, quick, cancel):
+    """The figures (with the Bode plot last) and the sensitivity study: (paths, study).
+    matplotlib is imported here, in the figure thread."""
+    from .figures import write_figures
+
+    fig_dir = out / "figures"
+    fig_dir.mkdir()
+    figures = write_figures(results, fig_dir, cancel=cancel)
+    sens = sensitivity_study(plant, design_params(plant), results, quick)
+    write_bode(fig_dir / "sensitivity_bode.png", plant, figures)
+    return figures, sens
+
+
+def _start(fn, name="ehservo-band", **kwargs) -> concurrent.futures.Future:
+    """``fn(**kwargs)`` in a new thread named ``name``; its Future (the thread ends with the
+    call)."""
+    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix=name)
     try:
         return pool.submit(fn, **kwargs)
     finally:
@@ -105,12 +132,7 @@ def _start(fn, **kwargs) -> concurrent.futures.Future:
 
 
 def _write_outputs(out: Path, results, metrics, studies, plant, seed, quick, command,
-                   seconds, bands=None) -> dict:
-    fig_dir = out / "figures"
-    fig_dir.mkdir()
-    figures = write_figures(results, fig_dir)
-    studies["sensitivity"] = sensitivity_study(plant, design_params(plant), results, quick)
-    write_bode(fig_dir / "sensitivity_bode.png", plant, figures)
+                   seconds, bands, figures) -> dict:
     if isinstance(bands, concurrent.futures.Future):  # the band, run beside the above
         bands = bands.result()
     # the linear law's lag on the sine, predicted from its closed-loop transfer function
