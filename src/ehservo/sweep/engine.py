@@ -38,6 +38,8 @@ __all__ = ["SweepExistsError", "SweepPartError", "ROW_STATUS", "check_out_dir",
            "load_results", "run_batch", "run_sweep"]
 
 ROW_STATUS = ("ok", "diverged", "error")
+#: the metrics that are flags: bool columns (False in an error row), every other one float64
+BOOL_METRICS = ("diverged", "estimator_fault")
 _META_SPEC = b"ehservo.spec"
 _META_VERSION = b"ehservo.version"
 
@@ -78,7 +80,7 @@ def run_one(spec: SweepSpec, index: int) -> dict:
     row = {"run": r.run, "combo": r.combo, "draw": r.draw, "seed": r.seed}
     row.update(r.settings)
     metrics = {m: math.nan for m in _metric_names()}
-    metrics["diverged"] = False
+    metrics.update(dict.fromkeys(BOOL_METRICS, False))
     status, err = "ok", ""
     try:
         res = simulate(**spec.simulate_kwargs(r))
@@ -92,7 +94,7 @@ def run_one(spec: SweepSpec, index: int) -> dict:
         if not str(exc):
             err += " " + traceback.format_exc(limit=2)
     row.update(metrics)
-    row["diverged"] = bool(metrics["diverged"])
+    row.update({m: bool(metrics[m]) for m in BOOL_METRICS})
     row["status"] = status
     row["error"] = err
     return row
@@ -129,7 +131,7 @@ def _frame(rows, spec: SweepSpec):
     import numpy as np
     import pandas as pd
 
-    floats = set(_metric_names()) - {"diverged"}
+    floats = set(_metric_names()) - set(BOOL_METRICS)
     # the union of the rows' keys, in order: a law's options are columns of its rows only
     # (a linear row has no controller.c1); missing values are None, NaN in float columns
     keys = dict.fromkeys(k for r in rows for k in r)
@@ -192,7 +194,7 @@ def part_schema(spec: SweepSpec):
         for k in sorted(found):  # None in the rows of a name without the key
             cols.append((f"{t}.{k}", _kind(found[k])))
     for m in _metric_names():
-        cols.append((m, pa.bool_() if m == "diverged" else pa.float64()))
+        cols.append((m, pa.bool_() if m in BOOL_METRICS else pa.float64()))
     cols += [("status", pa.string()), ("error", pa.string())]
     return pa.schema(cols)
 
@@ -719,7 +721,8 @@ def _lost_rows(spec, chunk, exc):
         r = spec.run(int(i))
         row = {"run": r.run, "combo": r.combo, "draw": r.draw, "seed": r.seed, **r.settings}
         row.update({m: math.nan for m in _metric_names()})
-        row.update(diverged=False, status="error",
+        row.update(dict.fromkeys(BOOL_METRICS, False))
+        row.update(status="error",
                    error=f"{type(exc).__name__}: the Dask worker running this run died "
                          f"({exc}); not saved, a resume runs it again")
         rows.append(row)

@@ -14,7 +14,7 @@ __all__ = ["SUMMARY_METRICS", "summary_table", "write_figures", "write_summary"]
 #: metrics summarised (SI units; see ehservo.simulation.metrics)
 SUMMARY_METRICS = ("max_abs_error_m", "mean_abs_error_m", "rms_error_m", "static_error_m",
                    "u_total_variation_per_s", "vel_rms_error", "acc_rms_error")
-_META = {"run", "combo", "draw", "seed", "status", "error", "diverged"}
+_META = {"run", "combo", "draw", "seed", "status", "error", "diverged", "estimator_fault"}
 
 
 def group_columns(df) -> list:
