@@ -5,7 +5,8 @@ with ``arm-none-eabi-gcc`` for a Cortex-M4F (:data:`CORTEX_M4F`, ``-Os``,
 ``-Wdouble-promotion -Werror`` in single precision) and measures
 
 - RAM: ``sizeof`` the state struct (a differentiator: params copy, constants, per-sample
-  variables) or, for a law, of its params struct (a law has no state), read from the size of
+  variables) or, for a law, of its params struct (plus its state struct for a law that has
+  one, such as ``adaptive_robust``'s estimates), read from the size of
   a probe array ``char[sizeof(...)]`` in the object (``arm-none-eabi-nm -S``);
 - flash: text + data of the object (``arm-none-eabi-size``): code and const tables, without
   the libm functions it calls (listed in ``undefined``);
@@ -23,7 +24,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from .api import export_c
+from .api import EXPORT_CONTROLLERS, EXPORT_METHODS, export_c
 
 __all__ = ["CORTEX_M4F", "ARM_CC", "MCU_CASES", "Footprint", "find_arm_toolchain",
            "mcu_footprint", "double_helpers"]
@@ -36,19 +37,14 @@ ARM_CC = "arm-none-eabi-gcc"
 #: in single precision)
 _WARN = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-ffp-contract=off")
 
-#: name -> export_c keyword arguments of every exported method and law (default options;
-#: levant / super_twisting need L [m/s^3], kalman q [m^2/s^7] and r [m^2])
-MCU_CASES = {
-    "ard": dict(method="ard"),
-    "central": dict(method="central"),
-    "levant": dict(method="levant", L=10.0),
-    "super_twisting": dict(method="super_twisting", L=10.0),
-    "kalman": dict(method="kalman", options={"q": 100.0, "r": 3.3e-11}),
-    "auto": dict(method="auto"),
-    "backstepping": dict(controller="backstepping"),
-    "desired_compensation": dict(controller="desired_compensation"),
-    "linear": dict(controller="linear"),
-}
+#: what an exported method needs to be built at all: L [m/s^3] for levant and super_twisting,
+#: q [m^2/s^7] and r [m^2] for kalman
+_NEEDS = {"levant": dict(L=10.0), "super_twisting": dict(L=10.0),
+          "kalman": dict(options={"q": 100.0, "r": 3.3e-11})}
+#: name -> export_c keyword arguments of every exported method and law (the registries'
+#: exportable ones, default options)
+MCU_CASES = {**{m: dict(method=m, **_NEEDS.get(m, {})) for m in EXPORT_METHODS},
+             **{c: dict(controller=c) for c in EXPORT_CONTROLLERS}}
 
 
 @dataclass(frozen=True)
@@ -62,7 +58,8 @@ class Footprint:
     precision : str
         ``"float"`` or ``"double"``.
     ram : int
-        Bytes of the state struct (differentiator) or params struct (law).
+        Bytes of the state struct (differentiator), the params struct (law), or both (a
+        law with a state, such as adaptive_robust's estimates).
     flash : int
         Bytes of code and const data of the object (text + data).
     stack_step : int
@@ -156,7 +153,10 @@ def mcu_footprint(name: str, precision: str = "float", *, folder=None,
     if precision == "float":
         flags.append("-Wdouble-promotion")
     _run([tools["gcc"], *flags, "-fstack-usage", "-c", "-o", f"{st}.o", f"{st}.c"], out)
-    what = f"{st}_state" if res.kind == "differentiator" else f"{st}_params"
+    header = (out / f"{st}.h").read_text()
+    stateful_law = res.kind != "differentiator" and f"{st}_state;" in header
+    what = (f"{st}_state" if res.kind == "differentiator"
+            else f"{st}_params) + sizeof({st}_state" if stateful_law else f"{st}_params")
     (out / "probe.c").write_text(f'#include "{st}.h"\nchar ehs_probe[sizeof({what})];\n')
     _run([tools["gcc"], *flags, "-c", "-o", "probe.o", "probe.c"], out)
     probe = _run([tools["nm"], "-S", "probe.o"], out)
@@ -172,7 +172,8 @@ def mcu_footprint(name: str, precision: str = "float", *, folder=None,
     nm = _run([tools["nm"], f"{st}.o"], out)
     undefined = tuple(sorted(ln.split()[-1] for ln in nm.splitlines()
                              if ln.split()[0] == "U"))
-    (out / "mcu_main.c").write_text(_MAIN[res.kind].replace("NAME", st))
+    main_c = _MAIN["stateful controller" if stateful_law else res.kind]
+    (out / "mcu_main.c").write_text(main_c.replace("NAME", st))
     _run([tools["gcc"], *flags, "--specs=nosys.specs", "-o", "mcu_main.elf", "mcu_main.c",
           f"{st}.c", "-lm"], out)
     linked = _run([tools["nm"], "mcu_main.elf"], out)
@@ -212,6 +213,25 @@ int main(void)
         return 1;
     }
     return NAME_u(&p, x, x, x, x, x, x, x, x, x, x, x) > 0;
+}
+""",
+    "stateful controller": """#include "NAME.h"
+int main(void)
+{
+    NAME_params p;
+    NAME_state s;
+    volatile NAME_real x = 1;
+    int i;
+    NAME_real u = 0;
+    NAME_default_params(&p);
+    if (NAME_check(&p) != 0) {
+        return 1;
+    }
+    NAME_init(&s, &p);
+    for (i = 0; i < 100; ++i) {
+        u += NAME_u(&p, &s, x, x, x, x, x, x, x, x, x, x, x);
+    }
+    return u > 0;
 }
 """,
 }
