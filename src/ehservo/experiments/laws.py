@@ -18,7 +18,6 @@ import math
 
 from ..analysis.margins import margins
 from ..control import LinearStateFeedback, design_params
-from ..differentiators import get_method
 from ..plant import BenchParams
 from ..simulation import simulate
 from .paper import PAPER_RESULTS, paper_trajectories
@@ -37,14 +36,16 @@ def _id(traj, law, diff):
     return f"{traj}-{law.replace('_', '-')}-{diff}"
 
 
-def _grid(bench, seed, quick, auto):
+def _grid(bench, seed, quick):
+    """Every law with every estimate, by name: ``"auto"`` as ``simulate`` runs it (its bank
+    restricted to the filters that keep the law's linearised loop stable,
+    :mod:`ehservo.simulation.loop_safe`; the bank and the members are cached)."""
     tr = paper_trajectories(quick)
     out = {}
     for law in GRID_LAWS:
         for diff in GRID_DIFFERENTIATORS:
-            d = auto if diff == "auto" else diff
             for name, traj in tr.items():
-                m = simulate(traj, law, d, seed=seed, plant_params=bench).metrics
+                m = simulate(traj, law, diff, seed=seed, plant_params=bench).metrics
                 out[_id(name, law, diff)] = {k: m[k] for k in _KEYS}
     return out
 
@@ -129,9 +130,8 @@ def law_study(seed: int = 0, quick: bool = False) -> dict:
         sine mean errors with each estimate and their largest ratio; ``margins``: per law,
         delay 0 and 1 at mid-stroke; ``fits``: the fit-one-predict-two results.
     """
-    auto = get_method("auto").build(1e-3, 2)  # one bank for every auto run
-    grids = {"ideal": _grid(BenchParams(), seed, quick, auto),
-             "typical": _grid(BenchParams.typical_bench(), seed, quick, auto)}
+    grids = {"ideal": _grid(BenchParams(), seed, quick),
+             "typical": _grid(BenchParams.typical_bench(), seed, quick)}
     diff = {}
     for bench, g in grids.items():
         for law in GRID_LAWS:
