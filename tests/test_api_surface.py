@@ -45,6 +45,9 @@ def test_no_package_imports_another_packages_private_names():
             other = node.level >= 2 or path.parent == SRC  # leaves this package
             if not other or (parts and parts[0] == pkg and node.level == 2):
                 continue
+            if path == SRC / "__init__.py" and len(parts) == 1 \
+                    and (SRC / f"{parts[0]}.py").is_file():
+                continue  # the package's own root module (ehservo._numba_cache), by itself
             if any(p.startswith("_") for p in parts if p) or any(
                     a.name.startswith("_") and a.name != "__version__" for a in node.names):
                 bad.append(f"{path.relative_to(SRC)}: from {'.' * node.level}{node.module} "

@@ -205,10 +205,13 @@ def test_nul_filled_file_fails_fast_in_little_memory(tmp_path):
     p = tmp_path / "zeros.csv"
     with p.open("wb") as fh:  # 200 MB of NUL bytes (sparse: no disk used)
         fh.truncate(200_000_000)
-    code = ("import resource, sys\nfrom ehservo.io import read_signal, SignalFileError\n"
+    # the peak RSS of this interpreter: VmHWM of /proc/self/status (ru_maxrss would keep the
+    # forked parent's peak across exec, a whole pytest worker's under xdist)
+    code = ("import sys\nfrom ehservo.io import read_signal, SignalFileError\n"
             "try:\n    read_signal(sys.argv[1], 'x', dt=1e-3)\n"
             "except SignalFileError as e:\n    print(e)\n"
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n")
+            "print(next(ln.split()[1] for ln in open('/proc/self/status') "
+            "if ln.startswith('VmHWM:')))\n")
     r = subprocess.run([sys.executable, "-c", code, str(p)], capture_output=True, text=True,
                        timeout=120)
     assert r.returncode == 0, r.stderr
