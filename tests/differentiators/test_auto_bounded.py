@@ -58,7 +58,7 @@ def test_step_is_bounded_and_recovers(h, ts, noisy):
     k = int(round(ts / DT))
     if noisy:
         late = np.nonzero(np.abs(z[k:, 1]) > _fastest_steady_error(noise))[0]
-        assert late.size == 0 or late.max() < 100, late.max()
+        assert late.size == 0 or late.max() < 50, late.max()
     else:
         assert np.abs(z[k + 500:, 1]).max() < 1e-9 * h / DT
 
@@ -137,4 +137,4 @@ def test_recovers_after_a_random_noisy_step(h, sign, noise_exp, ts, before, seed
     assert np.all(np.isfinite(z))
     assert np.abs(z[:, 1]).max() <= _bound(x, ARD(DT).run(x))
     late = np.nonzero(np.abs(z[k:, 1]) > _fastest_steady_error(noise))[0]
-    assert late.size == 0 or late.max() < 200, late.max()
+    assert late.size == 0 or late.max() < 50, late.max()

@@ -1,8 +1,9 @@
 """Exported tuning-free Kalman bank (``--method auto``) against the numba kernels.
 
 Through the compiled main.c filter on 1e5 samples of the noisy bench signal, of the random
-signal and of a bench signal with single-sample glitches and a noise-level switch (so the
-outlier guard, the re-initialisation and the start-up tables all act), at -O2 and -O0 and
+signal, of a bench signal with single-sample glitches and a noise-level switch (so the
+outlier guard, the re-initialisation and the start-up tables all act) and of one with held
+1 mm steps (the bank's restart after a jump), at -O2 and -O0 and
 with sanitizers; the library API through ctypes; the CLI; float drift; and the generated
 object file (no data, no dynamic memory).
 """
@@ -59,7 +60,14 @@ def glitch_signal(n=N_SAMPLES, seed=3):
     return x
 
 
-SIGNALS = {"bench": bench_signal, "random": random_signal, "glitch": glitch_signal}
+def jump_signal(n=N_SAMPLES, seed=4):
+    """The bench signal with its level switched by 1 mm (100 noise bounds) every 7 s, up and
+    down, held [m]: every filter exhausts its guard run, so the bank restarts."""
+    return bench_signal(n, seed=seed) + 1e-3 * ((np.arange(n) + 3_000) // 7_000 % 2)
+
+
+SIGNALS = {"bench": bench_signal, "random": random_signal, "glitch": glitch_signal,
+           "jump": jump_signal}
 
 
 @pytest.mark.parametrize("signal", sorted(SIGNALS))
@@ -94,6 +102,21 @@ def test_the_signals_exercise_the_guard_and_the_reinitialisation():
         reinit += int(np.count_nonzero(np.isclose(state[o:o + m], state[o:o + m].max()
                                                   - d.params.reset_to, rtol=0, atol=1e-15)))
     assert rejected > 0 and reinit > 0
+
+
+def test_the_jump_signal_restarts_the_bank():
+    """At each held 1 mm step of the jump signal the bank restarts: the start-up row (state
+    S_ROW, otherwise the sample index capped at the tables' length) is back near 0."""
+    from ehservo.differentiators._kalman_kernels import S_ROW
+
+    d = AutoKalman(DT)
+    nt = int(d._params[10])
+    x = jump_signal()
+    assert nt > 100
+    for k in (4_000, 11_000, 18_000):      # steps at 4 s (up), 11 s (down), 18 s (up)
+        assert abs(x[k + 5] - x[k - 5]) > 0.9e-3
+        _, state = d.run(x[:k + 40], return_state=True)
+        assert state[S_ROW] < 40, (k, state[S_ROW])
 
 
 def test_O0_gives_the_same_numbers_as_O2(built):

@@ -111,7 +111,9 @@ def kalman_step(state, xk, params, out):
  P_BETA) = range(12)
 P_HEAD = 12
 # state head
-(S_FLAG, S_R, S_X1, S_X2, S_X3, S_N, S_LSB, S_BEST, S_XLAST) = range(9)
+# S_ROW: row of the start-up gain tables for this sample (the sample index, capped at the
+# tables' length; 0 again at a restart after a jump)
+(S_FLAG, S_R, S_X1, S_X2, S_X3, S_N, S_ROW, S_BEST, S_XLAST) = range(9)
 S_HEAD = 9
 
 
@@ -214,7 +216,10 @@ def auto_run(x, state, params, out):
         state[S_N] = nseen + 1.0
         wr = 1.0 / r
         guarding = nseen > 3.0 + warm
-        kidx = int(nseen) + 1                 # index of this sample (the first is 0)
+        kidx = int(state[S_ROW]) + 1          # start-up row of this sample (the first: 0)
+        if kidx <= nt:
+            state[S_ROW] = kidx
+        jumped = guarding and guard_run > 0.0  # every filter's guard run exhausted (below)
         # gains of this sample: the steady ones, or during the start-up the least-squares
         # gains for the filters that have not reached their steady gain yet
         if kidx < nt:
@@ -243,12 +248,16 @@ def auto_run(x, state, params, out):
             z = e * e * wr / s_rel[i]
             if z <= guard2:
                 RUN[i] = 0.0
+                jumped = False
             elif guarding and RUN[i] < guard_run:
+                jumped = False
                 # outlier: prediction only (the score still sees the innovation); after
                 # guard_run rejections the filter takes every sample until its innovation is
                 # back below the threshold
                 RUN[i] += 1.0
                 e = 0.0
+            elif z <= zmax:
+                jumped = False
             X4[0, i] = p0 + g0 * e
             X4[1, i] = p1 + g1 * e
             X4[2, i] = p2 + g2 * e
@@ -273,9 +282,13 @@ def auto_run(x, state, params, out):
             z = e * e * wr / s_rel[j]
             if z <= guard2:
                 RUN[j] = 0.0
+                jumped = False
             elif guarding and RUN[j] < guard_run:
+                jumped = False
                 RUN[j] += 1.0
                 e = 0.0
+            elif z <= zmax:
+                jumped = False
             X5[0, i] = p0 + g0 * e
             X5[1, i] = p1 + g1 * e
             X5[2, i] = p2 + g2 * e
@@ -284,6 +297,22 @@ def auto_run(x, state, params, out):
             if guarding:
                 c = min(z, zmax) + logs[j]
                 LL[j] = lam_ll * LL[j] - (1.0 - lam_ll) * c
+        if jumped:
+            # a jump: for every filter this sample is beyond twice its guard (z > zmax = 4
+            # guard2) right after guard_run rejected ones. Restart every filter from this
+            # sample as at the first one (state [y, 0, ...], start-up gains from row 0) rather
+            # than wait for one to settle; the scores and r are kept
+            state[S_ROW] = 0.0
+            for i in range(m4):
+                X4[0, i] = y
+                for q in range(1, 4):
+                    X4[q, i] = 0.0
+                RUN[i] = 0.0
+            for i in range(m5):
+                X5[0, i] = y
+                for q in range(1, 5):
+                    X5[q, i] = 0.0
+                RUN[m4 + i] = 0.0
         # before the noise estimate is usable: no scores, the fastest order-4 filter
         b = _argmax(LL) if guarding else m4 - 1
         state[S_BEST] = b

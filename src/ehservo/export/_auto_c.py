@@ -110,7 +110,7 @@ void NAME_step(NAME_state *s, NAME_real y, NAME_real out[NOUT])
     NAME_real *LL = v->LL;
     NAME_real *RUN = v->RUN;
     NAME_real dd, r, wr, nseen;
-    int i, j, b, guarding, kidx, tab;
+    int i, j, b, guarding, kidx, tab, jumped;
     if (!v->flag) {
         /* first sample: everything zeroed, the positions set to it */
         NAME_reset(s);
@@ -160,8 +160,12 @@ void NAME_step(NAME_state *s, NAME_real y, NAME_real out[NOUT])
     }
     wr = RL(1.0) / r;
     guarding = nseen > RL(3.0) + c->warm;
-    kidx = (int)nseen + 1;
+    kidx = (int)v->row + 1; /* start-up row of this sample (0 again after a jump) */
+    if (kidx <= NT) {
+        v->row = (NAME_real)kidx;
+    }
     tab = kidx < NT;
+    jumped = guarding && p->guard_run > 0; /* every filter's guard run exhausted (below) */
     /* order-4 filters (gains: start-up table row kidx until sample sw[i], then steady) */
     for (i = 0; i < M4; ++i) {
         NAME_real g0, g1, g2, g3, a0, a1, a2, a3, p0, p1, p2, e, z;
@@ -187,10 +191,14 @@ void NAME_step(NAME_state *s, NAME_real y, NAME_real out[NOUT])
         z = e * e * wr / bank_s_rel[i];
         if (z <= c->guard2) {
             RUN[i] = RL(0.0);
+            jumped = 0;
         } else if (guarding && RUN[i] < (NAME_real)p->guard_run) {
+            jumped = 0;
             /* outlier: prediction only (the score still sees the innovation) */
             RUN[i] += RL(1.0);
             e = RL(0.0);
+        } else if (z <= c->zmax) {
+            jumped = 0;
         }
         X4[0 * M4 + i] = p0 + g0 * e;
         X4[1 * M4 + i] = p1 + g1 * e;
@@ -231,9 +239,13 @@ void NAME_step(NAME_state *s, NAME_real y, NAME_real out[NOUT])
         z = e * e * wr / bank_s_rel[k];
         if (z <= c->guard2) {
             RUN[k] = RL(0.0);
+            jumped = 0;
         } else if (guarding && RUN[k] < (NAME_real)p->guard_run) {
+            jumped = 0;
             RUN[k] += RL(1.0);
             e = RL(0.0);
+        } else if (z <= c->zmax) {
+            jumped = 0;
         }
         X5[0 * M5 + i] = p0 + g0 * e;
         X5[1 * M5 + i] = p1 + g1 * e;
@@ -243,6 +255,25 @@ void NAME_step(NAME_state *s, NAME_real y, NAME_real out[NOUT])
         if (guarding) {
             const NAME_real cc = (z < c->zmax ? z : c->zmax) + bank_log_s[k];
             LL[k] = c->lam_ll * LL[k] - (RL(1.0) - c->lam_ll) * cc;
+        }
+    }
+    if (jumped) {
+        /* a jump (every filter beyond zmax right after guard_run rejections): every filter
+           restarts from this sample as at the first one; scores and r kept */
+        v->row = RL(0.0);
+        for (i = 0; i < M4; ++i) {
+            X4[i] = y;
+            for (j = 1; j < 4; ++j) {
+                X4[j * M4 + i] = RL(0.0);
+            }
+            RUN[i] = RL(0.0);
+        }
+        for (i = 0; i < M5; ++i) {
+            X5[i] = y;
+            for (j = 1; j < 5; ++j) {
+                X5[j * M5 + i] = RL(0.0);
+            }
+            RUN[M4 + i] = RL(0.0);
         }
     }
     /* before the noise estimate is usable: no scores, the fastest order-4 filter */
@@ -398,6 +429,8 @@ def auto_module(d: AutoKalman, precision, meta):
               ("n_cap", "real", "largest sample count kept [samples]")]
     vars_ = [("flag", "int", "0 until the first sample"),
              ("n", "real", "samples after the first, counted up to n_cap"),
+             ("row", "real", "start-up table row of the last sample, up to NT (0 at a "
+              "jump)"),
              ("best", "int", "index of the best-scored filter at the last sample"),
              ("r", "real", "measurement-noise variance estimate [U^2]"),
              ("x1", "real", "x[k-1] [U]"), ("x2", "real", "x[k-2] [U]"),
