@@ -219,7 +219,10 @@ def auto_run(x, state, params, out):
         kidx = int(state[S_ROW]) + 1          # start-up row of this sample (the first: 0)
         if kidx <= nt:
             state[S_ROW] = kidx
-        jumped = guarding and guard_run > 0.0  # every filter's guard run exhausted (below)
+        # the outlier guard: off during the warm-up, and after a restart (below) for as many
+        # start-up samples (the start-up gains' innovations exceed the steady ones)
+        reject = guarding and kidx > warm
+        jumped = reject and guard_run > 0.0   # every filter's guard run exhausted (below)
         # gains of this sample: the steady ones, or during the start-up the least-squares
         # gains for the filters that have not reached their steady gain yet
         if kidx < nt:
@@ -249,7 +252,7 @@ def auto_run(x, state, params, out):
             if z <= guard2:
                 RUN[i] = 0.0
                 jumped = False
-            elif guarding and RUN[i] < guard_run:
+            elif reject and RUN[i] < guard_run:
                 jumped = False
                 # outlier: prediction only (the score still sees the innovation); after
                 # guard_run rejections the filter takes every sample until its innovation is
@@ -283,7 +286,7 @@ def auto_run(x, state, params, out):
             if z <= guard2:
                 RUN[j] = 0.0
                 jumped = False
-            elif guarding and RUN[j] < guard_run:
+            elif reject and RUN[j] < guard_run:
                 jumped = False
                 RUN[j] += 1.0
                 e = 0.0

@@ -110,7 +110,7 @@ void NAME_step(NAME_state *s, NAME_real y, NAME_real out[NOUT])
     NAME_real *LL = v->LL;
     NAME_real *RUN = v->RUN;
     NAME_real dd, r, wr, nseen;
-    int i, j, b, guarding, kidx, tab, jumped;
+    int i, j, b, guarding, kidx, tab, reject, jumped;
     if (!v->flag) {
         /* first sample: everything zeroed, the positions set to it */
         NAME_reset(s);
@@ -165,7 +165,9 @@ void NAME_step(NAME_state *s, NAME_real y, NAME_real out[NOUT])
         v->row = (NAME_real)kidx;
     }
     tab = kidx < NT;
-    jumped = guarding && p->guard_run > 0; /* every filter's guard run exhausted (below) */
+    /* the outlier guard: off during the warm-up and the first start-up samples after a jump */
+    reject = guarding && (NAME_real)kidx > c->warm;
+    jumped = reject && p->guard_run > 0; /* every filter's guard run exhausted (below) */
     /* order-4 filters (gains: start-up table row kidx until sample sw[i], then steady) */
     for (i = 0; i < M4; ++i) {
         NAME_real g0, g1, g2, g3, a0, a1, a2, a3, p0, p1, p2, e, z;
@@ -192,7 +194,7 @@ void NAME_step(NAME_state *s, NAME_real y, NAME_real out[NOUT])
         if (z <= c->guard2) {
             RUN[i] = RL(0.0);
             jumped = 0;
-        } else if (guarding && RUN[i] < (NAME_real)p->guard_run) {
+        } else if (reject && RUN[i] < (NAME_real)p->guard_run) {
             jumped = 0;
             /* outlier: prediction only (the score still sees the innovation) */
             RUN[i] += RL(1.0);
@@ -240,7 +242,7 @@ void NAME_step(NAME_state *s, NAME_real y, NAME_real out[NOUT])
         if (z <= c->guard2) {
             RUN[k] = RL(0.0);
             jumped = 0;
-        } else if (guarding && RUN[k] < (NAME_real)p->guard_run) {
+        } else if (reject && RUN[k] < (NAME_real)p->guard_run) {
             jumped = 0;
             RUN[k] += RL(1.0);
             e = RL(0.0);
