@@ -45,9 +45,10 @@ def _fastest_steady_error(noise):
 def test_step_is_bounded_and_recovers(h, ts, noisy):
     """The issue's step cases (before the fix: 4.1e7 m/s for 1 mm with noise, 347 m/s for a
     noise-free 0.1 mm step at 1 s). Measured after it, noisy: peak 0.05-1.8 m/s (bound
-    0.6-50 m/s), back within the steady error in 16-97 ms (the bank's fastest order-4 filter
-    alone needs 16-59 ms, the ARD 12-412 ms); noise-free: peak 0.003-0.027 h / dt, at rounding
-    level (< 1e-9 h / dt) 0.5 s after the step."""
+    0.6-50 m/s), back within the steady error in 9-15 ms with the bank's restart after a jump
+    (16-94 ms without it; the bank's fastest order-4 filter alone needs 16-59 ms, the ARD
+    12-412 ms); noise-free: peak 0.003-0.027 h / dt, at rounding level (< 1e-9 h / dt) 0.5 s
+    after the step."""
     rng = np.random.default_rng(int(1e4 * h) + int(10 * ts))
     noise = rng.uniform(-1e-5, 1e-5, T.size) if noisy else np.zeros(T.size)
     x = h * (T >= ts) + noise
@@ -117,13 +118,13 @@ def test_bounded_on_random_piecewise_signals(x):
        noise_exp=st.floats(-6.0, -4.0), ts=st.floats(0.3, 2.0),
        before=st.sampled_from(["hold", "sine"]), seed=st.integers(0, 2**16))
 def test_recovers_after_a_random_noisy_step(h, sign, noise_exp, ts, before, seed):
-    """A step of 1 to 1000 noise bounds after a hold or a slow small sine: bounded, and back
-    within the fastest filter's steady error within 200 ms. Measured for 1000 noise bounds
-    (540 cases: 30 seeds, steps at 0.3, 0.5, 1 s, both beginnings, 3 noise levels): median
-    80 ms, worst 140 ms, and 160 ms in a 400-draw random run of this test (all worst cases: a
-    step at 0.3 s, right after the start-up). The issue asked for 50 ms, which the bank's
-    fastest filter alone does not reach beyond about 300 noise bounds (59 ms for a 10 mm step
-    in +-10 um): not met for large steps."""
+    """A step of up to 1000 noise bounds after a hold or a slow small sine: bounded, and back
+    within the fastest filter's steady error within 50 ms (the issue's target). Measured in
+    1000 further random draws of this test's distribution: worst 44 ms (a step of 8 noise
+    bounds, too small for the bank's restart after a jump; above 10 noise bounds worst 21 ms),
+    before the restart worst 199 ms. For 1000 noise bounds (360 cases: 10 seeds, steps at
+    0.3, 0.5, 1 s, both beginnings, both signs, 3 noise levels): median 10 ms, worst 18 ms
+    (before: median 80 ms, worst 221 ms)."""
     rng = np.random.default_rng(seed)
     nb = 10.0 ** noise_exp
     height = sign * nb * 10.0 ** (3.0 * (h + 1.0))

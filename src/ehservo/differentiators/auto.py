@@ -56,6 +56,17 @@ quantisation, RMS over t > 1 s; "ratios" = auto / oracle Kalman, worst over the 
    as every term), so rejecting never scores better than taking the sample. A 1 mm
    single-sample glitch then changes no estimate by more than its steady RMS error (0 ms to
    recover, tested); the tuned Kalman filter needs 260 ms, the ARD 170 ms.
+   Restart after a jump: when every filter's innovation exceeds twice the guard (z > 4
+   guard_sigmas^2, the score cap) at the sample right after its guard_run rejections, the
+   signal has jumped and no filter's state explains it: every filter restarts from that
+   sample as at the first one (state [y, 0, ...], start-up gains from row 0, the outlier guard
+   off for the next ``warmup`` samples as at the start, since the start-up gains' innovations
+   exceed the steady ones; scores and r kept). Waiting instead for the fastest filter to
+   settle took 80 ms (median) to 220 ms after a step of 1000 noise bounds; restarting, 10-18
+   ms. With the restart but the guard on during its start-up: up to 52 ms (rejected
+   start-up samples). The restart needs 4 guard_sigmas^2 in every filter: at guard_sigmas^2
+   (with the guard on during the start-up) it also fired on steps of 3 noise bounds and
+   slowed them (worst 21 -> 55 ms).
 7. No scores during the first ``warmup`` = 50 ms (r is then a plain mean of its first
    terms); the fastest order-4 filter is output meanwhile.
 
@@ -72,10 +83,13 @@ m/s). Now every filter is a steady-state Kalman filter that predicts open loop f
 sample, and the output is a convex blend of the filters' estimates. Tested with hypothesis
 over random piecewise signals (steps, ramps, sines, spikes, plateaus at a limit, noise
 switching): peak |v_hat| never above max(1.5 x the ARD's, 5 ptp(x) / dt); after a noisy step
-back within the fastest filter's steady error in 16-97 ms for the issue's steps (0.1-10 mm in
-+-10 um), median 80 ms and up to 160 ms for 1000 noise bounds (the issue asked 50 ms: the
-bank's fastest order-4 filter alone needs 59 ms for a step of 1000 noise bounds);
-tests/differentiators/test_auto_bounded.py.
+back within the fastest filter's steady error within 50 ms (the issue's target; the restart
+of item 6): 9-15 ms for the issue's steps (0.1-10 mm in +-10 um; 16-94 ms before the
+restart), and over 300 random step times and noise draws each, 1 and 10 mm: median 12 ms,
+worst 20 ms (before: median 51 / 80 ms, worst 244 / 221 ms). Steps of about 6-17 noise
+bounds (10-30 sigma) often do not trigger the restart and recover as before: median 14-16
+ms, but 1 noise realisation in 60 at 6 bounds needs 100 ms and 1 in 300 of the 0.1 mm steps
+112 ms, unchanged from before; tests/differentiators/test_auto_bounded.py.
 
 Built once: the bank's gains and start-up tables depend only on (dt, bandwidth_min,
 bandwidth_max, per_decade, orders) and are cached (``_tables``); a later ``AutoKalman`` (or
