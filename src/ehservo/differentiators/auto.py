@@ -89,7 +89,8 @@ restart), and over 300 random step times and noise draws each, 1 and 10 mm: medi
 worst 20 ms (before: median 51 / 80 ms, worst 244 / 221 ms). Steps of about 6-17 noise
 bounds (10-30 sigma) often do not trigger the restart and recover as before: median 14-16
 ms, but 1 noise realisation in 60 at 6 bounds needs 100 ms and 1 in 300 of the 0.1 mm steps
-112 ms, unchanged from before; tests/differentiators/test_auto_bounded.py.
+112 ms, unchanged from before (benchmarks/auto_recovery.py); tests/differentiators/
+test_auto_bounded.py.
 
 Built once: the bank's gains and start-up tables depend only on (dt, bandwidth_min,
 bandwidth_max, per_decade, orders) and are cached (``_tables``); a later ``AutoKalman`` (or
