@@ -94,7 +94,11 @@ def print_summary(con, tab):
                    "CPU count).")
 @click.option("--force", is_flag=True,
               help="Replace the results of a different spec found in --out.")
-def sweep(spec_path, out_dir, scheduler, workers, force):
+@click.option("--no-worker-timeout", type=click.FloatRange(min=0, min_open=True), default=None,
+              metavar="SECONDS",
+              help="With --scheduler: end the sweep (exit 2, the finished runs saved) when "
+                   "the cluster has had no worker for this long (default: 60).")
+def sweep(spec_path, out_dir, scheduler, workers, force, no_worker_timeout):
     """Run a Monte Carlo sweep of the closed loop described by SPEC.toml.
 
     One row per run (its index, seed, drawn values, every metric of simulate(), status
@@ -104,6 +108,7 @@ def sweep(spec_path, out_dir, scheduler, workers, force):
     require_sweep_extra("sweep")
     from ..io.atomic import OutputPathError
     from ..sweep import SpecError, SweepExistsError, load_results, load_spec, run_sweep
+    from ..sweep.engine import NoWorkerError
     from ..sweep.summary import write_summary
 
     try:
@@ -129,7 +134,14 @@ def sweep(spec_path, out_dir, scheduler, workers, force):
                 prog.update(task, completed=done, rate=f"{rate:.1f}" if dt > 0 else "-")
 
             df = run_sweep(spec, out=out_dir, scheduler=scheduler, workers=workers,
-                           force=force, progress=cb)
+                           force=force, progress=cb, no_worker_timeout=no_worker_timeout)
+    except NoWorkerError as exc:
+        saved = "the finished runs" if exc.saved is None else f"{exc.saved} of {exc.total} runs"
+        raise InputError(f"--scheduler {scheduler}: no Dask worker for {exc.timeout:g} s (all "
+                         f"died and none was restarted); {saved} are saved in {out_dir}/runs "
+                         f"(complete files only). Start workers and resume with the same "
+                         f"command: ehservo sweep {spec_path} --out {out_dir} --scheduler "
+                         f"{scheduler}") from None
     except (SweepExistsError, OutputPathError) as exc:
         raise InputError(f"--out: {exc}") from None
     except SpecError as exc:

@@ -7,10 +7,11 @@ a spec (:mod:`ehservo.sweep.spec`) in threads or on a Dask cluster and returns o
 """
 
 from ._local import run_rows
-from .engine import SweepExistsError, load_results, run_batch, run_sweep
+from .engine import NoWorkerError, SweepExistsError, load_results, run_batch, run_sweep
 from .spec import SpecError, SweepSpec, load_spec
 from .summary import summary_table, write_summary
 from .tune import tune
 
-__all__ = ["SpecError", "SweepExistsError", "SweepSpec", "load_results", "load_spec",
-           "run_batch", "run_rows", "run_sweep", "summary_table", "tune", "write_summary"]
+__all__ = ["NoWorkerError", "SpecError", "SweepExistsError", "SweepSpec", "load_results",
+           "load_spec", "run_batch", "run_rows", "run_sweep", "summary_table", "tune",
+           "write_summary"]

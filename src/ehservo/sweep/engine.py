@@ -34,7 +34,7 @@ from ..io.atomic import OutputPathError, atomic_file, write_text_atomic
 from ._local import PROCESSES as _PROCESSES
 from .spec import SpecError, SweepSpec, _check_batch, load_spec
 
-__all__ = ["SweepExistsError", "SweepPartError", "ROW_STATUS", "check_out_dir",
+__all__ = ["NoWorkerError", "SweepExistsError", "SweepPartError", "ROW_STATUS", "check_out_dir",
            "load_results", "run_batch", "run_sweep"]
 
 ROW_STATUS = ("ok", "diverged", "error")
@@ -510,7 +510,7 @@ def _batches(indices, batch, n_workers):
 
 
 def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batch=None,
-              progress=None):
+              progress=None, no_worker_timeout=None):
     """Run a Monte Carlo sweep through Dask and return one row per run.
 
     Parameters
@@ -539,6 +539,10 @@ def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batc
     progress : callable or None
         ``progress(done, total)`` [runs], called once at the start (``done``: the runs
         already in ``out``) and after each finished batch.
+    no_worker_timeout : float or None
+        Seconds [s] a Dask cluster may have no worker at all (all died, none restarted)
+        before the sweep gives up with :class:`NoWorkerError`, > 0 (default
+        :data:`NO_WORKER_TIMEOUT_S`, 60 s). Threads of this process cannot lose a worker.
 
     Returns
     -------
@@ -553,6 +557,9 @@ def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batc
     SpecError
         For a bad spec (the key named) or ``workers``, before any run; or a scheduler that
         cannot be reached.
+    NoWorkerError
+        (a SpecError) When the cluster had no worker for ``no_worker_timeout``: the runs
+        finished before are saved in ``out``; the same call resumes.
     SweepExistsError
         When ``out`` holds the results of a different spec and ``force`` is false.
     OutputPathError
@@ -564,6 +571,7 @@ def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batc
         raise SpecError(f"workers must be an integer >= 1, got {workers!r}")
     batch = _check_batch(batch, "batch")
     batch = batch if batch is not None else spec.batch
+    timeout = _check_timeout(no_worker_timeout)
     check_scheduler(scheduler)
     if out is not None:
         out = check_out_dir(out)
@@ -573,9 +581,11 @@ def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batc
               if isinstance(scheduler, str) and scheduler != _PROCESSES else None)
     try:
         if out is None:
-            return _run(spec, None, client or scheduler, workers, batch, progress, force)
+            return _run(spec, None, client or scheduler, workers, batch, progress, force,
+                        timeout)
         with _folder_lock(out):
-            return _run(spec, out, client or scheduler, workers, batch, progress, force)
+            return _run(spec, out, client or scheduler, workers, batch, progress, force,
+                        timeout)
     finally:
         if client is not None:
             client.close()
@@ -596,7 +606,18 @@ def check_scheduler(scheduler):
                         f"distributed.Client, got {type(scheduler).__name__} {scheduler!r}")
 
 
-def _run(spec, out, scheduler, workers, batch, progress, force):
+def _check_timeout(value):
+    """``no_worker_timeout``: None (the default) or seconds > 0 (SpecError otherwise)."""
+    if value is None:
+        return NO_WORKER_TIMEOUT_S
+    if isinstance(value, bool) or not isinstance(value, int | float) or not (
+            math.isfinite(value) and value > 0):
+        raise SpecError(f"no_worker_timeout must be a finite number of seconds > 0, got "
+                        f"{value!r}")
+    return float(value)
+
+
+def _run(spec, out, scheduler, workers, batch, progress, force, timeout):
     done_df = None
     runs_dir = None
     if out is not None:
@@ -611,7 +632,8 @@ def _run(spec, out, scheduler, workers, batch, progress, force):
     if progress:
         progress(done, spec.n_runs)
     if todo:
-        frames += _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done)
+        frames += _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done,
+                           timeout)
     import pandas as pd
 
     df = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
@@ -710,8 +732,19 @@ def connect(scheduler=None, workers=None):
     return scheduler, None
 
 
-#: seconds without any Dask worker (all died, none restarted) before a sweep gives up
+#: seconds [s] without any Dask worker (all died, none restarted) before a sweep gives up
+#: (the default of ``run_sweep(no_worker_timeout=)`` and ``ehservo sweep --no-worker-timeout``)
 NO_WORKER_TIMEOUT_S = 60.0
+
+
+class NoWorkerError(SpecError):
+    """The Dask cluster had no worker for ``no_worker_timeout`` seconds: the sweep ended.
+    The runs finished before are saved (``saved`` of ``total``, in ``out``); a resume
+    (the same call or command, with workers) computes the rest."""
+
+    def __init__(self, message, timeout, saved=None, total=0, out=None):
+        super().__init__(message)
+        self.timeout, self.saved, self.total, self.out = timeout, saved, total, out
 
 
 def _lost_rows(spec, chunk, exc):
@@ -729,7 +762,23 @@ def _lost_rows(spec, chunk, exc):
     return rows
 
 
-def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done):
+def _no_worker(spec, runs_dir, timeout, done):
+    head = f"no Dask worker for {timeout:g} s (all died and none was restarted)"
+    if runs_dir is None:
+        return NoWorkerError(f"{head}; nothing is saved (no out folder)", timeout, 0,
+                             spec.n_runs)
+    out = runs_dir.parent
+    try:
+        n = len(load_results(out, spec)) if runs_dir.is_dir() else 0
+    except (SpecError, OSError):  # counted for the message only
+        n = None
+    what = "the finished runs" if n is None else f"the {n} finished runs of {spec.n_runs}"
+    return NoWorkerError(f"{head}; {what} are saved in "
+                         f"{runs_dir}: start workers and resume with the same command (or "
+                         f"run_sweep with out={str(out)!r})", timeout, n, spec.n_runs, out)
+
+
+def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done, timeout):
     from ._local import ThreadClient, as_completed_for
 
     client, cluster = connect(scheduler, workers)
@@ -775,10 +824,8 @@ def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done):
                     idle_since = None
                 elif idle_since is None:
                     idle_since = time.monotonic()
-                elif time.monotonic() - idle_since > NO_WORKER_TIMEOUT_S:
-                    raise SpecError(f"no Dask worker for {NO_WORKER_TIMEOUT_S:g} s (all died "
-                                    "and none was restarted); the finished runs are saved, "
-                                    "resume with the same command")
+                elif time.monotonic() - idle_since > timeout:
+                    raise _no_worker(spec, runs_dir, timeout, done)
                 continue
             for fut in finished:
                 pending.discard(fut)
