@@ -23,7 +23,7 @@ from ehservo.cli import main
 from ehservo.io import SignalFileError, read_toml
 from ehservo.io.config import MAX_TOML_BYTES
 from ehservo.sweep import SpecError, SweepExistsError, load_results, load_spec, run_sweep
-from ehservo.sweep.engine import SweepPartError
+from ehservo.sweep.engine import NoWorkerError, SweepPartError
 from ehservo.sweep.spec import MAX_COMBINATIONS, MAX_RUNS
 from ehservo.sweep.tune import NoImprovement, TuneInterrupted, TuneSpec, tune
 
@@ -554,6 +554,139 @@ def test_13_a_worker_killed_mid_task_gives_error_rows_and_the_sweep_goes_on(tmp_
     saved = load_results(tmp_path / "X")
     assert set(saved["status"]) == {"ok"} and set(saved["run"]).isdisjoint(lost["run"])
     assert len(saved) + len(lost) == 12
+
+
+class _Cluster:
+    """A Dask scheduler and ``n`` workers, each its own process (``dask scheduler``, ``dask
+    worker --no-nanny``: nothing restarts a killed worker); killed and reaped on exit."""
+
+    def __init__(self, tmp_path, n=2):
+        self.env = {**os.environ, "PYTHONPATH": SRC}
+        self.file = tmp_path / f"scheduler-{time.monotonic_ns()}.json"
+        self.procs = []
+        self.workers = []
+        self.n = n
+
+    def _start(self, *args):
+        p = subprocess.Popen([sys.executable, "-m", "dask", *args], env=self.env,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        self.procs.append(p)
+        return p
+
+    def __enter__(self):
+        from distributed import Client
+
+        self._start("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                    "--scheduler-file", str(self.file))
+        deadline = time.monotonic() + 120
+        while not self.file.exists() or not self.file.read_text().strip():
+            assert time.monotonic() < deadline, "the scheduler did not start in 120 s"
+            time.sleep(0.1)
+        self.address = json.loads(self.file.read_text())["address"]
+        self.workers = [self._start("worker", self.address, "--no-nanny", "--nthreads", "1",
+                                    "--no-dashboard") for _ in range(self.n)]
+        with Client(self.address, timeout="60s") as c:
+            c.wait_for_workers(self.n, timeout=120)
+        return self
+
+    def kill_workers(self):
+        for w in self.workers:
+            os.kill(w.pid, signal.SIGKILL)
+
+    def __exit__(self, *exc):
+        for p in self.procs:
+            p.kill()
+            p.wait(timeout=60)
+
+
+def _bounded(fn, timeout):
+    """fn() in a thread: its result or exception, or a test failure after ``timeout`` s (a
+    hang never blocks the test run)."""
+    import threading
+
+    box = {}
+
+    def target():
+        try:
+            box["value"] = fn()
+        except BaseException as exc:  # noqa: BLE001 (re-raised in the test's thread)
+            box["error"] = exc
+
+    t = threading.Thread(target=target, daemon=True)
+    t.start()
+    t.join(timeout)
+    if t.is_alive():
+        pytest.fail(f"still running after {timeout} s: a hang")
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
+
+
+#: 40 runs of one task each (0.1 s a run): the workers die with most of them not run
+DEAD = spec_with(sweep={"runs": 40, "duration": 60.0, "batch": 1})
+
+
+def test_13_all_workers_dead_ends_the_sweep_runs_saved_and_a_resume_completes(tmp_path):
+    want = run_sweep(DEAD)  # uninterrupted, threads of this process (also warms the JIT cache)
+    out = tmp_path / "X"
+    with _Cluster(tmp_path) as cl:
+        def kill(done, total):
+            if done:
+                cl.kill_workers()
+
+        t0 = time.monotonic()
+        with pytest.raises(NoWorkerError) as err:
+            _bounded(lambda: run_sweep(DEAD, out=out, scheduler=cl.address, progress=kill,
+                                       no_worker_timeout=2.0), 120)
+        elapsed = time.monotonic() - t0
+    assert elapsed < 90, elapsed  # 2 s of no worker, + the 2 s polling, + slack for load
+    msg = str(err.value)
+    assert isinstance(err.value, SpecError)
+    assert "no Dask worker for 2 s" in msg and "resume with the same command" in msg, msg
+    saved = load_results(out, load_spec(DEAD))  # every part file readable, of this spec
+    assert 1 <= len(saved) < 40 and err.value.saved == len(saved), (len(saved), msg)
+    assert f"the {len(saved)} finished runs of 40 are saved in {out / 'runs'}" in msg
+    assert set(saved["status"]) == {"ok"} and saved["run"].is_unique
+    for part in out.glob("runs/part-*.parquet"):
+        assert pq.read_table(part).num_rows >= 1
+    pd.testing.assert_frame_equal(saved.reset_index(drop=True),
+                                  want[want["run"].isin(saved["run"])].reset_index(drop=True))
+    with _Cluster(tmp_path) as fresh:  # a new scheduler and workers: the resume
+        got = _bounded(lambda: run_sweep(DEAD, out=out, scheduler=fresh.address), 120)
+    pd.testing.assert_frame_equal(got, want)
+    pd.testing.assert_frame_equal(load_results(out), want)
+
+
+def test_13_cli_all_workers_dead_exit_2_with_how_to_resume(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text(SHORT_TOML.replace("runs = 2", "runs = 40\nbatch = 1")
+                    .replace("duration = 1.5", "duration = 60.0"))
+    run_sweep(DEAD)  # warms the JIT cache for the workers
+    out = tmp_path / "X"
+    with _Cluster(tmp_path) as cl:
+        env = {**os.environ, "PYTHONPATH": SRC}
+        proc = subprocess.Popen([sys.executable, "-m", "ehservo.cli", "sweep", str(spec),
+                                 "--out", str(out), "--scheduler", cl.address,
+                                 "--no-worker-timeout", "2"], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, env=env)
+        try:
+            deadline = time.monotonic() + 120
+            while not list(out.glob("runs/part-*.parquet")):
+                assert time.monotonic() < deadline and proc.poll() is None, "no run finished"
+                time.sleep(0.05)
+            cl.kill_workers()
+            stdout, stderr = proc.communicate(timeout=120)
+        finally:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 2, stdout + stderr
+    text = " ".join((stdout + stderr).split())  # the console wraps long lines
+    assert "Traceback" not in text, stderr[-3000:]
+    assert "no Dask worker for 2 s" in text, text
+    assert f"are saved in {out}/runs" in text, text
+    assert (f"resume with the same command: ehservo sweep {spec} --out {out} --scheduler "
+            f"{cl.address}") in text, text
+    assert 1 <= len(load_results(out)) < 40
 
 
 # ---- 20: Ctrl-C to the terminal's process group ---------------------------------------------

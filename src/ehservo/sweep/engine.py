@@ -735,6 +735,8 @@ def connect(scheduler=None, workers=None):
 #: seconds [s] without any Dask worker (all died, none restarted) before a sweep gives up
 #: (the default of ``run_sweep(no_worker_timeout=)`` and ``ehservo sweep --no-worker-timeout``)
 NO_WORKER_TIMEOUT_S = 60.0
+#: seconds [s] between two looks at a Dask cluster's workers while no batch comes in
+_POLL_S = 2.0
 
 
 class NoWorkerError(SpecError):
@@ -785,11 +787,18 @@ def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done, ti
     own_client = scheduler is None or isinstance(scheduler, str)  # threads or "processes"
     frames = []
 
-    def collect(fut, chunk):
+    def collect(fut, chunk, timeout=None):
+        """Write and keep ``fut``'s rows; False when they did not come within ``timeout``
+        (Dask: the worker that held them died after the task finished, so the task runs
+        again, and with no worker left it never does)."""
         nonlocal done
         saved = True
         try:
-            rows = fut.result()
+            rows = fut.result(timeout=timeout)
+        except TimeoutError:
+            if timeout is None:
+                raise
+            return False
         except Exception as exc:  # KilledWorker, lost data: the runs become rows
             rows, saved = _lost_rows(spec, chunk, exc), False
         df = _frame(rows, spec)
@@ -799,6 +808,7 @@ def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done, ti
         done += len(rows)
         if progress:
             progress(done, spec.n_runs)
+        return True
 
     try:
         n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
@@ -816,20 +826,22 @@ def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done, ti
         idle_since = None
         while pending:
             try:
-                finished = wait(pending, timeout=2.0, return_when="FIRST_COMPLETED").done
+                finished = wait(pending, timeout=_POLL_S, return_when="FIRST_COMPLETED").done
             except TimeoutError:
                 finished = set()
-            if not finished:  # a watchdog: with no worker at all, nothing ever finishes
-                if client.nthreads():
-                    idle_since = None
-                elif idle_since is None:
-                    idle_since = time.monotonic()
-                elif time.monotonic() - idle_since > timeout:
-                    raise _no_worker(spec, runs_dir, timeout, done)
-                continue
+            got = False
             for fut in finished:
-                pending.discard(fut)
-                collect(fut, futures[fut])
+                if collect(fut, futures[fut], _POLL_S):
+                    pending.discard(fut)
+                    got = True
+            # a watchdog: with no worker at all, nothing ever finishes (neither a pending
+            # task nor the gathering of a finished one whose worker died)
+            if got or client.nthreads():
+                idle_since = None
+            elif idle_since is None:
+                idle_since = time.monotonic()
+            elif time.monotonic() - idle_since > timeout:
+                raise _no_worker(spec, runs_dir, timeout, done)
     finally:
         if own_client:
             client.close()
