@@ -659,9 +659,10 @@ def test_13_all_workers_dead_ends_the_sweep_runs_saved_and_a_resume_completes(tm
 
 def test_13_cli_all_workers_dead_exit_2_with_how_to_resume(tmp_path):
     spec = tmp_path / "s.toml"
-    spec.write_text(SHORT_TOML.replace("runs = 2", "runs = 40\nbatch = 1")
+    # 200 runs of 0.1 s: the workers are killed long before they could finish them
+    spec.write_text(SHORT_TOML.replace("runs = 2", "runs = 200\nbatch = 1")
                     .replace("duration = 1.5", "duration = 60.0"))
-    run_sweep(DEAD)  # warms the JIT cache for the workers
+    run_sweep(spec_with(sweep={"runs": 1, "duration": 60.0}))  # warms the workers' JIT cache
     out = tmp_path / "X"
     with _Cluster(tmp_path) as cl:
         env = {**os.environ, "PYTHONPATH": SRC}
@@ -686,7 +687,7 @@ def test_13_cli_all_workers_dead_exit_2_with_how_to_resume(tmp_path):
     assert f"are saved in {out}/runs" in text, text
     assert (f"resume with the same command: ehservo sweep {spec} --out {out} --scheduler "
             f"{cl.address}") in text, text
-    assert 1 <= len(load_results(out)) < 40
+    assert 1 <= len(load_results(out)) < 200
 
 
 # ---- 20: Ctrl-C to the terminal's process group ---------------------------------------------
