@@ -630,9 +630,15 @@ def test_13_all_workers_dead_ends_the_sweep_runs_saved_and_a_resume_completes(tm
     want = run_sweep(DEAD)  # uninterrupted, threads of this process (also warms the JIT cache)
     out = tmp_path / "X"
     with _Cluster(tmp_path) as cl:
+        killed = []
+
         def kill(done, total):
-            if done:
+            if done and not killed:
+                # the other worker finishes its batch meanwhile: often its rows die with it
+                # before they are gathered (the gather that hung for ever)
+                time.sleep(0.5)
                 cl.kill_workers()
+                killed.append(done)
 
         t0 = time.monotonic()
         with pytest.raises(NoWorkerError) as err:

@@ -22,6 +22,7 @@ import contextlib
 import errno
 import fcntl
 import json
+import logging
 import math
 import os
 import shutil
@@ -764,6 +765,23 @@ def _lost_rows(spec, chunk, exc):
     return rows
 
 
+def _is_all_exit(record):
+    """False for asyncio's "Task exception was never retrieved" of Dask's gather sentinel
+    ``distributed.client.AllExit`` (a gather given up on, by the watchdog, leaves such a task
+    behind, and closing the client ends it with AllExit), True for every other record."""
+    exc = record.exc_info[1] if record.exc_info else None
+    return not (type(exc).__name__ == "AllExit"
+                and type(exc).__module__ == "distributed.client")
+
+
+def _quiet_gather_leftovers():
+    """Drop those records from the ``asyncio`` logger (once per process): no traceback on
+    stderr for an internal Dask sentinel; every other asyncio record is kept."""
+    log = logging.getLogger("asyncio")
+    if _is_all_exit not in log.filters:
+        log.addFilter(_is_all_exit)
+
+
 def _no_worker(spec, runs_dir, timeout, done):
     head = f"no Dask worker for {timeout:g} s (all died and none was restarted)"
     if runs_dir is None:
@@ -822,6 +840,7 @@ def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done, ti
             return frames
         from distributed import wait
 
+        _quiet_gather_leftovers()
         pending = set(futures)
         idle_since = None
         while pending:
