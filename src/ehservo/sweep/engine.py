@@ -850,9 +850,10 @@ def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done, ti
                 finished = set()
             got = False
             for fut in finished:
-                if collect(fut, futures[fut], _POLL_S):
-                    pending.discard(fut)
-                    got = True
+                if not collect(fut, futures[fut], _POLL_S):
+                    break  # its worker died: look at the workers before the next gather
+                pending.discard(fut)
+                got = True
             # a watchdog: with no worker at all, nothing ever finishes (neither a pending
             # task nor the gathering of a finished one whose worker died)
             if got or client.nthreads():
