@@ -638,14 +638,14 @@ def test_13_all_workers_dead_ends_the_sweep_runs_saved_and_a_resume_completes(tm
                 # before they are gathered (the gather that hung for ever)
                 time.sleep(0.5)
                 cl.kill_workers()
-                killed.append(done)
+                killed.append(time.monotonic())
 
-        t0 = time.monotonic()
         with pytest.raises(NoWorkerError) as err:
             _bounded(lambda: run_sweep(DEAD, out=out, scheduler=cl.address, progress=kill,
-                                       no_worker_timeout=2.0), 120)
-        elapsed = time.monotonic() - t0
-    assert elapsed < 90, elapsed  # 2 s of no worker, + the 2 s polling, + slack for load
+                                       no_worker_timeout=2.0), 180)
+        after_kill = time.monotonic() - killed[0]
+    # about 2 s without a worker + two 2 s polls (4 s measured); the rest is slack for load
+    assert after_kill < 60, after_kill
     msg = str(err.value)
     assert isinstance(err.value, SpecError)
     assert "no Dask worker for 2 s" in msg and "resume with the same command" in msg, msg
@@ -658,9 +658,24 @@ def test_13_all_workers_dead_ends_the_sweep_runs_saved_and_a_resume_completes(tm
     pd.testing.assert_frame_equal(saved.reset_index(drop=True),
                                   want[want["run"].isin(saved["run"])].reset_index(drop=True))
     with _Cluster(tmp_path) as fresh:  # a new scheduler and workers: the resume
-        got = _bounded(lambda: run_sweep(DEAD, out=out, scheduler=fresh.address), 120)
+        got = _bounded(lambda: run_sweep(DEAD, out=out, scheduler=fresh.address), 180)
     pd.testing.assert_frame_equal(got, want)
     pd.testing.assert_frame_equal(load_results(out), want)
+
+
+@pytest.mark.parametrize("bad", [0, -1.0, float("nan"), float("inf"), True, "5"])
+def test_13_no_worker_timeout_must_be_seconds_above_0(tmp_path, bad):
+    with pytest.raises(SpecError, match="no_worker_timeout"):
+        run_sweep(SHORT, out=tmp_path / "X", no_worker_timeout=bad)
+    assert not (tmp_path / "X").exists()
+
+
+def test_13_cli_no_worker_timeout_0_is_a_usage_error(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text(SHORT_TOML)
+    r = cli("sweep", spec, "--out", tmp_path / "X", "--no-worker-timeout", "0")
+    assert r.exit_code == 2 and "--no-worker-timeout" in r.output, r.output
+    assert not (tmp_path / "X").exists()
 
 
 def test_13_cli_all_workers_dead_exit_2_with_how_to_resume(tmp_path):
