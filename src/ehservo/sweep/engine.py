@@ -782,7 +782,7 @@ def _quiet_gather_leftovers():
         log.addFilter(_is_all_exit)
 
 
-def _no_worker(spec, runs_dir, timeout, done):
+def _no_worker(spec, runs_dir, timeout):
     head = f"no Dask worker for {timeout:g} s (all died and none was restarted)"
     if runs_dir is None:
         return NoWorkerError(f"{head}; nothing is saved (no out folder)", timeout, 0,
@@ -861,7 +861,7 @@ def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done, ti
             elif idle_since is None:
                 idle_since = time.monotonic()
             elif time.monotonic() - idle_since > timeout:
-                raise _no_worker(spec, runs_dir, timeout, done)
+                raise _no_worker(spec, runs_dir, timeout)
     finally:
         if own_client:
             client.close()
