@@ -399,7 +399,9 @@ def _linear(law: LinearStateFeedback, precision, meta):
     return _assemble("linear", doc, params, checks, "", body, precision, meta)
 
 
-_DC_BODY = r"""    const R c1 = p->c1;
+#: the errors e1..e3 and gains k1..k3 of desired compensation, the start of its body and of
+#: adaptive_robust's (which builds on it)
+DC_ERRORS = r"""    const R c1 = p->c1;
     const R c2 = p->c2;
     const R c3 = p->c3;
     const R gamma1 = p->gamma1;
@@ -413,8 +415,9 @@ _DC_BODY = r"""    const R c1 = p->c1;
     const R k1 = c1 * c1 * c1 - RL(2.0) * c1 * gamma1 - c2 * gamma1;
     const R k2 = gamma1 - c1 * c1 - c1 * c2 - c2 * c2;
     const R k3 = c1 + c2 + c3;
-    /* -f3 with the stiffness at alpha_1 = v_d - c1 e1 and the damping and friction at
-       (v_d, a_d): no v_hat, no a_hat */
+"""
+_DC_BODY = DC_ERRORS + r"""    /* -f3 with the stiffness at alpha_1 = v_d - c1 e1 and the damping
+       and friction at (v_d, a_d): no v_hat, no a_hat */
     const R comp = -f3(p, y, v_d, a_d, p1, p2) - hydraulic_stiffness(p, y) * c1 * e1;
     const R w = comp + j_d - k1 * e1 - k2 * e2 - k3 * e3;
     const R branch = w >= RL(0.0) ? RL(1.0) : RL(-1.0);

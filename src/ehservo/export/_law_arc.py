@@ -24,6 +24,7 @@ from ._law import (
     _BS_HELPERS,
     _DC_HELPER,
     _INPUT_DOC,
+    DC_ERRORS,
     LAW_INPUTS,
     _model_checks,
     _model_fields,
@@ -35,22 +36,8 @@ __all__ = ["adaptive_robust_module"]
 _NAME = "adaptive_robust"
 _ST = f"ehservo_{_NAME}"
 
-_BODY = r"""    const R c1 = p->c1;
-    const R c2 = p->c2;
-    const R c3 = p->c3;
-    const R gamma1 = p->gamma1;
-    const R eps_g = p->eps_g;
-    const R th1 = s->theta_1;
+_BODY = DC_ERRORS + r"""    const R th1 = s->theta_1;
     const R th2 = s->theta_2;
-    const R e1 = y - y_d;
-    const R alpha_1 = v_d - c1 * e1;
-    const R e2 = v_hat - alpha_1;
-    const R alpha_2 = a_d + (c1 * c1 - gamma1) * e1 - (c1 + c2) * e2;
-    const R e3 = a_hat - alpha_2;
-    /* desired_compensation_gains; c1^3 as the kernel computes it */
-    const R k1 = c1 * c1 * c1 - RL(2.0) * c1 * gamma1 - c2 * gamma1;
-    const R k2 = gamma1 - c1 * c1 - c1 * c2 - c2 * c2;
-    const R k3 = c1 + c2 + c3;
     const R gamma2 = hydraulic_stiffness(p, y);
     const R ff = -f3(p, y, v_d, a_d, p1, p2) + j_d;
     const R w = ff - gamma2 * c1 * e1 - k1 * e1 - k2 * e2 - k3 * e3;
