@@ -6,24 +6,28 @@ import numpy as np
 
 from .health import HEALTH_METRIC_NAMES
 
-__all__ = ["METRIC_NAMES", "compute_metrics"]
+__all__ = ["METRIC_NAMES", "METRIC_UNITS", "compute_metrics"]
 
-METRIC_NAMES = (
-    "mean_abs_error_m",  # mean |y - y_d| [m]
-    "max_abs_error_m",  # max |y - y_d| [m]
-    "rms_error_m",  # RMS of y - y_d [m]
-    "static_error_m",  # mean |y - y_d| while the reference holds after a motion [m] (or None)
-    "u_rms",  # RMS of the valve input (normalised, -)
-    "u_total_variation_per_s",  # sum |u[k] - u[k-1]| / duration [1/s]: the chattering measure
-    "vel_rms_error",  # RMS of v_hat - v [m/s]
-    "acc_rms_error",  # RMS of a_hat - a [m/s^2]
-    "diverged",  # any non-finite value, |y - y_d| beyond the stroke, or an end stop hit (bool)
-    "diverged_at_s",  # time of the first diverged tick [s], None if the run did not diverge
-    "max_abs_error_whole_m",  # max |y - y_d| over every tick up to the first non-finite [m]
-    "estimator_fault",  # an estimate beyond the bench's physical bound (simulate; bool)
-    "estimator_fault_at_s",  # time of the first faulty estimate [s], None without a fault
-)
-METRIC_NAMES += HEALTH_METRIC_NAMES  # feasibility and sensor-health counts (health.py)
+#: (name, SI unit) of each metric, declared once: METRIC_NAMES and METRIC_UNITS read it (a
+#: unit of None: a flag, not a quantity)
+_METRICS = (
+    ("mean_abs_error_m", "m"),  # mean |y - y_d|
+    ("max_abs_error_m", "m"),  # max |y - y_d|
+    ("rms_error_m", "m"),  # RMS of y - y_d
+    ("static_error_m", "m"),  # mean |y - y_d| while the reference holds after a motion (or None)
+    ("u_rms", "-"),  # RMS of the valve input (normalised)
+    ("u_total_variation_per_s", "1/s"),  # sum |u[k] - u[k-1]| / duration: the chattering measure
+    ("vel_rms_error", "m/s"),  # RMS of v_hat - v
+    ("acc_rms_error", "m/s^2"),  # RMS of a_hat - a
+    ("diverged", None),  # any non-finite value, |y - y_d| beyond the stroke, or an end stop hit
+    ("diverged_at_s", "s"),  # time of the first diverged tick, None if the run did not diverge
+    ("max_abs_error_whole_m", "m"),  # max |y - y_d| over every tick up to the first non-finite
+    ("estimator_fault", None),  # an estimate beyond the bench's physical bound (simulate)
+    ("estimator_fault_at_s", "s"),  # time of the first faulty estimate, None without a fault
+) + tuple((n, "-") for n in HEALTH_METRIC_NAMES)  # tick counts (health.py)
+METRIC_NAMES = tuple(n for n, _ in _METRICS)
+#: metric name -> SI unit (None for the flags ``diverged``, ``estimator_fault``)
+METRIC_UNITS = dict(_METRICS)
 
 
 def _rms(x):

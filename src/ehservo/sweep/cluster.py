@@ -1,0 +1,258 @@
+"""The cluster: the runs split into tasks, submitted to threads of this process or to a Dask
+cluster (a LocalCluster this sweep starts, or one given by address or as a client), and
+their rows collected as they finish, with a watchdog for a cluster left without workers.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import os
+import time
+
+from ._base import SpecError
+from .schema import _frame
+from .storage import _write_part, load_results
+from .validate import NO_WORKER_TIMEOUT_S
+from .worker import _lost_rows, run_batch
+
+__all__ = ["MAX_BATCH", "MIN_BATCH", "NO_WORKER_TIMEOUT_S", "NoWorkerError", "connect"]
+
+#: most runs per task of the automatic batching (~0.25 s of work at 5 ms per run)
+MAX_BATCH = 50
+#: fewest runs per task of the automatic batching, but for the last one (amortises the
+#: ~2 ms of scheduler and client work per task)
+MIN_BATCH = 4
+
+
+def _batches(indices, batch, n_workers):
+    """Split ``indices`` (run indices, list) into the runs of each Dask task, in order.
+
+    ``batch`` fixes the task size. ``None`` is guided self-scheduling: each task takes
+    1/(4 n_workers) of the runs still unassigned, between :data:`MIN_BATCH` and
+    :data:`MAX_BATCH`. Dask starts tasks in submission order, so the large tasks come first
+    (few, to amortise the per-task overhead) and the small ones last, which keeps the workers
+    finishing together instead of one idling through the other's last large batch.
+    """
+    if batch is not None:
+        return [indices[i:i + batch] for i in range(0, len(indices), batch)]
+    parts = []
+    i = 0
+    share = 4 * max(n_workers, 1)
+    while i < len(indices):
+        size = min(MAX_BATCH, max(MIN_BATCH, math.ceil((len(indices) - i) / share)))
+        parts.append(indices[i:i + size])
+        i += size
+    return parts
+
+
+_TRIM = "MALLOC_TRIM_THRESHOLD_"
+_DASK_TRIM = "65536"  # the value of Dask's distributed.yaml (nanny pre-spawn-environ)
+
+
+@contextlib.contextmanager
+def _local_cluster_settings():
+    """Dask settings while a sweep starts its own LocalCluster (a cluster given by address
+    or as a Client keeps its own).
+
+    * Workers that ignore SIGINT (preload :mod:`ehservo.sweep._sigint`): a Ctrl-C to the
+      terminal's process group stops the sweep in this process (exit 130) without a
+      KeyboardInterrupt traceback from every worker.
+    * No statistical profiler in the workers: it samples the task thread's stack every
+      10 ms for the dashboard, and this cluster has no dashboard.
+    * Workers without Dask's ``MALLOC_TRIM_THRESHOLD_=65536`` (its nanny sets it so that
+      long-lived workers hand memory back to the OS; it also fixes glibc's mmap threshold,
+      so each run's arrays are mapped and page-faulted afresh). Measured in alternation,
+      3 clusters each, 1000 runs: 5.07 against 5.25 s of worker CPU, 2.75 against 2.85 s
+      of wall time. A sweep's worker holds a few MB. Dask's nanny writes the variable into
+      this process's environment when it spawns a worker, so a value equal to Dask's own is
+      also left out of the environment the workers are spawned with (and put back after);
+      any other value, in the environment or in the Dask config, is the user's and is kept.
+      A worker that its nanny restarts later (after a crash) gets Dask's value again. The
+      environment is changed for the time the cluster starts: do not start processes from
+      other threads meanwhile.
+    """
+    import dask
+
+    env = dict(dask.config.get("distributed.nanny.pre-spawn-environ", default={}) or {})
+    if str(env.get(_TRIM)) == _DASK_TRIM:  # Dask's default; a user's own value is kept
+        del env[_TRIM]
+    inherited = os.environ.get(_TRIM)
+    drop = _TRIM not in env and inherited == _DASK_TRIM
+    if drop:
+        del os.environ[_TRIM]
+    try:
+        preload = list(dask.config.get("distributed.worker.preload", default=[]) or [])
+        with dask.config.set({"distributed.worker.profile.enabled": False,
+                              "distributed.nanny.pre-spawn-environ": env,
+                              "distributed.worker.preload": preload + [
+                                  "ehservo.sweep._sigint"]}):
+            yield
+    finally:
+        if drop:
+            os.environ[_TRIM] = inherited
+
+
+def connect(scheduler=None, workers=None):
+    """A Dask client for a sweep, and the cluster it started (if any).
+
+    Parameters
+    ----------
+    scheduler : str, distributed.Client or None
+        ``"tcp://host:port"`` of a running scheduler (10 s connection timeout), a client
+        (returned as is), ``"processes"``: start a LocalCluster of worker processes, or
+        None: threads of this process (:class:`ehservo.sweep._local.ThreadClient`).
+    workers : int or None
+        Threads, or worker processes of the new LocalCluster (one thread each, no
+        dashboard); default the CPU count.
+
+    Returns
+    -------
+    tuple
+        ``(client, cluster)``; ``cluster`` is the new LocalCluster or thread pool (the
+        caller closes it and the client) or None when ``scheduler`` was given.
+
+    Raises
+    ------
+    SpecError
+        Naming the scheduler when it cannot be reached.
+    """
+    from ._local import PROCESSES, ThreadClient
+
+    if scheduler is None:  # threads of this process
+        client = ThreadClient(workers)
+        return client, client
+    from distributed import Client, LocalCluster
+
+    if scheduler == PROCESSES:
+        n = workers or os.cpu_count() or 1
+        with _local_cluster_settings():
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=40)
+        return Client(cluster), cluster
+    if isinstance(scheduler, str):
+        try:
+            return Client(scheduler, timeout="10s"), None
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise SpecError(f"scheduler {scheduler!r}: cannot connect ({exc})") from None
+    return scheduler, None
+
+
+#: seconds [s] between two looks at a Dask cluster's workers while no batch comes in
+_POLL_S = 2.0
+
+
+class NoWorkerError(SpecError):
+    """The Dask cluster had no worker for ``no_worker_timeout`` seconds: the sweep ended.
+    The runs finished before are saved (``saved`` of ``total``, in ``out``); a resume
+    (the same call or command, with workers) computes the rest."""
+
+    def __init__(self, message, timeout, saved=None, total=0, out=None):
+        super().__init__(message)
+        self.timeout, self.saved, self.total, self.out = timeout, saved, total, out
+
+
+def _is_all_exit(record):
+    """False for asyncio's "Task exception was never retrieved" of Dask's gather sentinel
+    ``distributed.client.AllExit`` (a gather given up on, by the watchdog, leaves such a task
+    behind, and closing the client ends it with AllExit), True for every other record."""
+    exc = record.exc_info[1] if record.exc_info else None
+    return not (type(exc).__name__ == "AllExit"
+                and type(exc).__module__ == "distributed.client")
+
+
+def _quiet_gather_leftovers():
+    """Drop those records from the ``asyncio`` logger (once per process): no traceback on
+    stderr for an internal Dask sentinel; every other asyncio record is kept."""
+    log = logging.getLogger("asyncio")
+    if _is_all_exit not in log.filters:
+        log.addFilter(_is_all_exit)
+
+
+def _no_worker(spec, runs_dir, timeout):
+    head = f"no Dask worker for {timeout:g} s (all died and none was restarted)"
+    if runs_dir is None:
+        return NoWorkerError(f"{head}; nothing is saved (no out folder)", timeout, 0,
+                             spec.n_runs)
+    out = runs_dir.parent
+    try:
+        n = len(load_results(out, spec)) if runs_dir.is_dir() else 0
+    except (SpecError, OSError):  # counted for the message only
+        n = None
+    what = "the finished runs" if n is None else f"the {n} finished runs of {spec.n_runs}"
+    return NoWorkerError(f"{head}; {what} are saved in "
+                         f"{runs_dir}: start workers and resume with the same command (or "
+                         f"run_sweep with out={str(out)!r})", timeout, n, spec.n_runs, out)
+
+
+def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done, timeout):
+    from ._local import ThreadClient, as_completed_for
+
+    client, cluster = connect(scheduler, workers)
+    own_client = scheduler is None or isinstance(scheduler, str)  # threads or "processes"
+    frames = []
+
+    def collect(fut, chunk, timeout=None):
+        """Write and keep ``fut``'s rows; False when they did not come within ``timeout``
+        (Dask: the worker that held them died after the task finished, so the task runs
+        again, and with no worker left it never does)."""
+        nonlocal done
+        saved = True
+        try:
+            rows = fut.result(timeout=timeout)
+        except TimeoutError:
+            if timeout is None:
+                raise
+            return False
+        except Exception as exc:  # KilledWorker, lost data: the runs become rows
+            rows, saved = _lost_rows(spec, chunk, exc), False
+        df = _frame(rows, spec)
+        if runs_dir is not None and saved:
+            _write_part(df, spec, runs_dir)
+        frames.append(df)
+        done += len(rows)
+        if progress:
+            progress(done, spec.n_runs)
+        return True
+
+    try:
+        n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
+        chunks = _batches(todo, batch, n_workers)
+        # the parsed spec travels with each task (pickled for Dask: no task parses or
+        # validates it)
+        futures = {client.submit(run_batch, spec, c, pure=False): c for c in chunks}
+        if isinstance(client, ThreadClient):  # threads of this process: no worker can die
+            for fut in as_completed_for(client)(list(futures)):
+                collect(fut, futures[fut])
+            return frames
+        from distributed import wait
+
+        _quiet_gather_leftovers()
+        pending = set(futures)
+        idle_since = None
+        while pending:
+            try:
+                finished = wait(pending, timeout=_POLL_S, return_when="FIRST_COMPLETED").done
+            except TimeoutError:
+                finished = set()
+            got = False
+            for fut in finished:
+                if not collect(fut, futures[fut], _POLL_S):
+                    break  # its worker died: look at the workers before the next gather
+                pending.discard(fut)
+                got = True
+            # a watchdog: with no worker at all, nothing ever finishes (neither a pending
+            # task nor the gathering of a finished one whose worker died)
+            if got or client.nthreads():
+                idle_since = None
+            elif idle_since is None:
+                idle_since = time.monotonic()
+            elif time.monotonic() - idle_since > timeout:
+                raise _no_worker(spec, runs_dir, timeout)
+    finally:
+        if own_client:
+            client.close()
+        if cluster is not None and cluster is not client:
+            cluster.close()
+    return frames
