@@ -9,7 +9,7 @@ import numpy as np
 
 from ..io.atomic import atomic_file
 
-__all__ = ["SUMMARY_METRICS", "summary_table", "write_figures", "write_summary"]
+__all__ = ["SUMMARY_METRICS", "axis_label", "summary_table", "write_figures", "write_summary"]
 
 #: metrics summarised (SI units; see ehservo.simulation.metrics)
 SUMMARY_METRICS = ("max_abs_error_m", "mean_abs_error_m", "rms_error_m", "static_error_m",
@@ -97,9 +97,40 @@ def _label(keys, gkey):
                                                                              strict=True))
 
 
-def write_figures(df, folder) -> list:
+#: how a figure shows a quantity of a unit: factor and unit on the axis (errors in mm)
+_SHOWN = {"m": (1e3, "mm")}
+
+
+def axis_label(column, unit, *, name=None):
+    """An axis label from a column's SI unit: ``"plant.beta [Pa]"``, metres shown in mm.
+
+    Parameters
+    ----------
+    column : str
+        The column (``"plant.beta"``, ``"max_abs_error_m"``).
+    unit : str or None
+        Its SI unit (the Parquet schema's, :func:`ehservo.sweep.schema.column_units`);
+        None: the label has no unit.
+    name : str or None
+        What the label calls the column (default: the column, without a ``_UNIT`` suffix
+        that repeats the unit).
+
+    Returns
+    -------
+    tuple
+        ``(label, factor)``: the label and the factor from SI to the plotted values.
+    """
+    if name is None:
+        name = column.removesuffix(f"_{unit}") if unit else column
+    if not unit:
+        return name, 1.0
+    factor, shown = _SHOWN.get(unit, (1.0, unit))
+    return f"{name} [{shown}]", factor
+
+
+def write_figures(df, folder, units=None) -> list:
     """Histograms of the tracking errors per combination, and the maximum error against
-    every drawn parameter (mm on the axes).
+    every drawn parameter; the axes labelled from the columns' units (errors in mm).
 
     Parameters
     ----------
@@ -109,6 +140,11 @@ def write_figures(df, folder) -> list:
         Where the PNG files go (created): ``hist_max_abs_error_m.png``,
         ``hist_mean_abs_error_m.png``, ``hist_static_error_m.png`` and
         ``max_abs_error_vs_COLUMN.png`` per drawn numeric column (e.g. ``plant.beta``).
+    units : dict or None
+        Column -> SI unit (a part file's schema: :func:`ehservo.sweep.storage.read_units`);
+        default ``df.attrs["units"]`` (set by :func:`ehservo.sweep.run_sweep` and
+        :func:`ehservo.sweep.load_results`). A column without a unit is labelled by its
+        name alone.
 
     Returns
     -------
@@ -120,6 +156,7 @@ def write_figures(df, folder) -> list:
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
+    units = dict(df.attrs.get("units") or {}) if units is None else dict(units)
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     ok = df[df["status"] == "ok"]
@@ -127,13 +164,14 @@ def write_figures(df, folder) -> list:
     written: list = []
     for m in ("max_abs_error_m", "mean_abs_error_m", "static_error_m"):
         fig, ax = plt.subplots(figsize=(7, 4))
+        label, factor = axis_label(m, units.get(m))
         for gkey, g in ok.groupby(keys, sort=False):
-            x = g[m].to_numpy(dtype=float) * 1e3
+            x = g[m].to_numpy(dtype=float) * factor
             x = x[np.isfinite(x)]
             if x.size:
                 ax.hist(x, bins=min(40, max(5, x.size // 5)), alpha=0.5,
                         label=_label(keys, gkey))
-        ax.set_xlabel(f"{m.removesuffix('_m')} [mm]")
+        ax.set_xlabel(label)
         ax.set_ylabel("runs")
         if ax.get_legend_handles_labels()[0]:  # no finished run: an empty figure, no legend
             ax.legend(fontsize=7)
@@ -143,22 +181,27 @@ def write_figures(df, folder) -> list:
         _save(fig, folder / f"hist_{m}.png", written)
     drawn = [c for c in df.columns if "." in c and c not in keys
              and np.issubdtype(df[c].dtype, np.number) and df[c].nunique() > 1]
+    ylabel, yfactor = axis_label("max_abs_error_m", units.get("max_abs_error_m"),
+                                 name="max |y - y_d|")
     for c in drawn:
+        xlabel, xfactor = axis_label(c, units.get(c))
         fig, ax = plt.subplots(figsize=(7, 4))
         for gkey, g in ok.groupby(keys, sort=False):
-            ax.plot(g[c], g["max_abs_error_m"] * 1e3, ".", ms=3, label=_label(keys, gkey))
+            ax.plot(g[c] * xfactor, g["max_abs_error_m"] * yfactor, ".", ms=3,
+                    label=_label(keys, gkey))
         bad = df[df["status"] != "ok"]
         if len(bad):
-            ax.plot(bad[c], np.zeros(len(bad)), "rx", label="diverged / error (at 0)")
-        ax.set_xlabel(f"{c} [SI]")
-        ax.set_ylabel("max |y - y_d| [mm]")
+            ax.plot(bad[c] * xfactor, np.zeros(len(bad)), "rx",
+                    label="diverged / error (at 0)")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
         _save(fig, folder / f"max_abs_error_vs_{c}.png", written)
     return written
 
 
-def write_summary(df, out) -> tuple:
+def write_summary(df, out, units=None) -> tuple:
     """Write ``out/summary.csv`` (:func:`summary_table`) and ``out/figures/*.png``
     (:func:`write_figures`), atomically.
 
@@ -168,6 +211,9 @@ def write_summary(df, out) -> tuple:
         Rows of a sweep.
     out : str or pathlib.Path
         The sweep's results folder.
+    units : dict or None
+        Column -> SI unit for the figures' axes; default ``df.attrs["units"]``, else the
+        units in the schema of ``out``'s part files.
 
     Returns
     -------
@@ -175,7 +221,11 @@ def write_summary(df, out) -> tuple:
         ``(table, paths)``: the summary DataFrame and the list of figure paths.
     """
     out = Path(out)
+    if units is None and not df.attrs.get("units"):
+        from .storage import read_units
+
+        units = read_units(out)
     tab = summary_table(df)
     _atomic_csv(tab, out / "summary.csv")
-    figs = write_figures(df, out / "figures")
+    figs = write_figures(df, out / "figures", units)
     return tab, figs

@@ -70,8 +70,8 @@ def run_batch(doc, indices: list) -> list:
     Parameters
     ----------
     doc : SweepSpec or dict
-        The validated spec (what :func:`run_sweep` sends, pickled with each task: it is not
-        parsed or validated again), or the spec as a plain dict
+        The validated spec (what :func:`ehservo.sweep.run_sweep` sends, pickled with each
+        task: it is not parsed or validated again), or the spec as a plain dict
         (``json.loads(spec.canonical())``), validated here.
     indices : list of int
         Global run indices to simulate, each in ``0 .. n_runs - 1``.
@@ -79,7 +79,8 @@ def run_batch(doc, indices: list) -> list:
     Returns
     -------
     list of dict
-        One row per index, in the order given (the columns of :func:`run_sweep`'s frame).
+        One row per index, in the order given (the columns of
+        :func:`ehservo.sweep.run_sweep`'s frame).
     """
     spec = doc if isinstance(doc, SweepSpec) else SweepSpec(doc)
     return [run_one(spec, int(i)) for i in indices]
@@ -106,7 +107,7 @@ def serial_rate(spec, n: int | None = None) -> float:
     Parameters
     ----------
     spec : str, pathlib.Path, dict, or SweepSpec
-        The spec, as :func:`run_sweep` takes it.
+        The spec, as :func:`ehservo.sweep.run_sweep` takes it.
     n : int or None
         Runs to time (default: all of them).
 
