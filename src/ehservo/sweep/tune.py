@@ -43,8 +43,11 @@ import numpy as np
 
 from ..io import SignalFileError, read_toml
 from ..io.atomic import atomic_file
-from .engine import _batches, _folder_lock, check_out_dir, check_scheduler, run_batch
+from .cluster import _batches
 from .spec import SpecError, SweepSpec
+from .storage import _folder_lock, check_out_dir
+from .validate import check_scheduler
+from .worker import run_batch
 
 __all__ = ["NoImprovement", "TuneInterrupted", "TuneSpec", "robust_cost", "tune"]
 
@@ -247,7 +250,7 @@ def evaluate(client, specs: list) -> list:
 
 
 def _client(scheduler, workers):
-    from .engine import connect
+    from .cluster import connect
 
     return connect(scheduler, workers)
 
