@@ -74,10 +74,9 @@ def canonical_name(spec, table, name):
         raise SpecError(f"{spec.source}: [sweep] {table}: names are strings, got {name!r}")
     known = (controller_names(loop=True) if table == "controller"
              else method_names(loop=True) + ["exact"])
-    key = name.strip().lower().replace("-", "_")
-    if key in known:
-        return key
-    try:  # aliases ("classic") resolve through the registry
+    if table == "differentiator" and name.strip().lower() == "exact":
+        return "exact"  # simulate()'s true derivatives: no registered method
+    try:  # the registry's own spellings and aliases, resolved once here
         info = (get_controller if table == "controller" else get_method)(name)
     except ValueError as exc:
         raise SpecError(f"{spec.source}: [sweep] {table} = {name!r}: {exc}") from None

@@ -4,6 +4,8 @@ draws and simulates, it never parses or validates the spec again."""
 
 from __future__ import annotations
 
+import functools
+import json
 import math
 import time
 import traceback
@@ -72,7 +74,7 @@ def run_batch(doc, indices: list) -> list:
     doc : SweepSpec or dict
         The validated spec (what :func:`ehservo.sweep.run_sweep` sends, pickled with each
         task: it is not parsed or validated again), or the spec as a plain dict
-        (``json.loads(spec.canonical())``), validated here.
+        (``json.loads(spec.canonical())``), validated here once per process and spec.
     indices : list of int
         Global run indices to simulate, each in ``0 .. n_runs - 1``.
 
@@ -82,8 +84,23 @@ def run_batch(doc, indices: list) -> list:
         One row per index, in the order given (the columns of
         :func:`ehservo.sweep.run_sweep`'s frame).
     """
-    spec = doc if isinstance(doc, SweepSpec) else SweepSpec(doc)
+    spec = doc if isinstance(doc, SweepSpec) else _validated(doc)
     return [run_one(spec, int(i)) for i in indices]
+
+
+def _validated(doc: dict) -> SweepSpec:
+    """The SweepSpec of a plain-dict spec, validated once per process for the same spec
+    (the tasks of one sweep in threads share it), not once per task."""
+    try:
+        text = json.dumps(doc, sort_keys=True, separators=(",", ":"))
+    except (TypeError, ValueError):  # not JSON: validated here, SpecError naming the key
+        return SweepSpec(doc)
+    return _validated_text(text)
+
+
+@functools.lru_cache(maxsize=8)
+def _validated_text(text: str) -> SweepSpec:
+    return SweepSpec(json.loads(text))
 
 
 def _lost_rows(spec, chunk, exc):
