@@ -316,8 +316,9 @@ def validate_params(spec) -> dict:
     _dataclass_check(spec, "sensors", SensorParams, bases["sensors"])
     bases["model"] = design_params(spec.nominal_plant())
     _dataclass_check(spec, "model", BenchParams, bases["model"])
-    for table in ("controller", "differentiator"):
-        names = axis_values(spec, spec.doc["sweep"], table)
+    named = [(t, axis_values(spec, spec.doc["sweep"], t)) for t in ("controller",
+                                                                      "differentiator")]
+    for table, names in named:
         for k, v in spec.tables[table].items():
             if is_options_table(v) and k in names:
                 items = [(f"[{table}.{k}] {kk}", vv) for kk, vv in v.items()]
