@@ -167,3 +167,20 @@ def test_an_option_with_two_units_across_laws_gets_none(monkeypatch):
     assert "controller.c1" not in column_units(spec)
     _declare(monkeypatch, DesiredCompensation, "c1", "1/s")
     assert column_units(spec)["controller.c1"] == "1/s"
+
+
+def test_summary_names_each_metrics_unit_and_the_cli_shows_it(swept):
+    from rich.console import Console
+
+    from ehservo.cli.sweep import print_summary
+    from ehservo.sweep.summary import SUMMARY_METRICS, summary_table
+
+    tab = summary_table(swept[0])
+    assert dict(zip(tab["metric"], tab["unit"], strict=True)) == {
+        m: METRIC_UNITS[m] for m in SUMMARY_METRICS}
+    con = Console(record=True, width=400)
+    print_summary(con, tab)
+    text = con.export_text()
+    for head in ("max_abs_error [mm]", "u_total_variation_per_s [1/s]", "vel_rms_error [m/s]"):
+        assert head in text, text
+    assert "┃ unit" not in text  # the unit is in the headers, not a column of its own

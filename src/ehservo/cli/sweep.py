@@ -50,27 +50,34 @@ def _progress(con, total, what="runs"):
 
 
 def _fmt(metric, v):
+    """A summary value of ``metric`` [SI] in the unit of its column (mm for metres)."""
+    from ..simulation.metrics import METRIC_UNITS
+    from ..sweep.summary import axis_label
+
     if v is None or not math.isfinite(v):
         return "n/a"
-    if metric.endswith("_m"):
-        return f"{v * 1e3:.3f}"
+    factor = axis_label(metric, METRIC_UNITS.get(metric))[1]
+    if factor != 1.0:
+        return f"{v * factor:.3f}"
     return f"{v:.3g}"
 
 
 def print_summary(con, tab):
     """The summary table: median [p5, p95] of each metric per combination (mm for
     lengths)."""
+    from rich.markup import escape
     from rich.table import Table
 
-    from ..sweep.summary import SUMMARY_METRICS
+    from ..simulation.metrics import METRIC_UNITS
+    from ..sweep.summary import SUMMARY_METRICS, axis_label
 
-    keys = [c for c in tab.columns if c not in ("metric", "median", "p5", "p95", "ok",
+    keys = [c for c in tab.columns if c not in ("metric", "unit", "median", "p5", "p95", "ok",
                                                   "diverged", "error")]
     t = Table(title="median [5th, 95th percentile] over the runs that finished; lengths in mm")
     for k in keys:
         t.add_column(k)
     for m in SUMMARY_METRICS:
-        t.add_column(m.removesuffix("_m") + (" [mm]" if m.endswith("_m") else ""))
+        t.add_column(escape(axis_label(m, METRIC_UNITS.get(m))[0]))  # "[mm]" is no markup
     t.add_column("ok / diverged / error")
     for _, g in tab.groupby(keys, sort=False, dropna=False):
         first = g.iloc[0]

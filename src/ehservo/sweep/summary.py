@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.atomic import atomic_file
+from ..simulation.metrics import METRIC_UNITS
 
 __all__ = ["SUMMARY_METRICS", "axis_label", "summary_table", "write_figures", "write_summary"]
 
@@ -50,8 +51,9 @@ def summary_table(df):
     -------
     pandas.DataFrame
         One row per combination and metric of :data:`SUMMARY_METRICS`: the combination's
-        columns (:func:`group_columns`), ``metric``, ``median``, ``p5``, ``p95`` (SI units,
-        over the runs with status ``"ok"``; NaN when none) and the counts ``ok``,
+        columns (:func:`group_columns`), ``metric``, its SI ``unit``
+        (:data:`ehservo.simulation.metrics.METRIC_UNITS`), ``median``, ``p5``, ``p95`` (in
+        that unit, over the runs with status ``"ok"``; NaN when none) and the counts ``ok``,
         ``diverged``, ``error`` of the combination's runs.
     """
     import pandas as pd
@@ -68,8 +70,8 @@ def summary_table(df):
             p50, p5, p95 = (np.percentile(x, [50, 5, 95]) if x.size
                             else (math.nan,) * 3)
             rows.append(dict(zip(keys, gkey, strict=True)) | {
-                "metric": m, "median": float(p50), "p5": float(p5), "p95": float(p95),
-                **counts})
+                "metric": m, "unit": METRIC_UNITS[m], "median": float(p50), "p5": float(p5),
+                "p95": float(p95), **counts})
     return pd.DataFrame(rows)
 
 
