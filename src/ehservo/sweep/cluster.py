@@ -12,9 +12,9 @@ import os
 import time
 
 from ._base import SpecError
+from .arguments import NO_WORKER_TIMEOUT_S
 from .schema import _frame
 from .storage import _write_part, load_results
-from .validate import NO_WORKER_TIMEOUT_S
 from .worker import _lost_rows, run_batch
 
 __all__ = ["MAX_BATCH", "MIN_BATCH", "NO_WORKER_TIMEOUT_S", "NoWorkerError", "connect"]

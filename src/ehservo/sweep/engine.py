@@ -9,15 +9,18 @@ Everything that can be refused (spec, workers, batch, the scheduler's type and a
 checked before anything is deleted.
 
 The parts, one module each: the value forms (:mod:`~ehservo.sweep.forms`), the spec and
-its rules (:mod:`~ehservo.sweep.spec`, :mod:`~ehservo.sweep.validate`), the columns and
-their units (:mod:`~ehservo.sweep.schema`), storage and resume
-(:mod:`~ehservo.sweep.storage`), the worker (:mod:`~ehservo.sweep.worker`) and the cluster
-(:mod:`~ehservo.sweep.cluster`). Their names are importable from here as before.
+its rules (:mod:`~ehservo.sweep.spec`, :mod:`~ehservo.sweep.validate`), the arguments
+(:mod:`~ehservo.sweep.arguments`), the columns and their units
+(:mod:`~ehservo.sweep.schema`), storage and resume (:mod:`~ehservo.sweep.storage`), the
+worker (:mod:`~ehservo.sweep.worker`) and the cluster (:mod:`~ehservo.sweep.cluster`). Their
+names are importable from here as before.
 """
 
 from __future__ import annotations
 
 from ._local import PROCESSES as _PROCESSES
+from .arguments import NO_WORKER_TIMEOUT_S, check_run_args, check_scheduler  # noqa: F401
+from .arguments import check_timeout as _check_timeout  # noqa: F401
 from .cluster import (  # noqa: F401
     _POLL_S,
     MAX_BATCH,
@@ -52,8 +55,6 @@ from .storage import (  # noqa: F401
     load_results,
     read_units,
 )
-from .validate import NO_WORKER_TIMEOUT_S, check_run_args, check_scheduler  # noqa: F401
-from .validate import check_timeout as _check_timeout  # noqa: F401
 from .worker import (  # noqa: F401
     BOOL_METRICS,
     ROW_STATUS,

@@ -43,10 +43,10 @@ import numpy as np
 
 from ..io import SignalFileError, read_toml
 from ..io.atomic import atomic_file
+from .arguments import check_scheduler
 from .cluster import _batches
 from .spec import SpecError, SweepSpec
 from .storage import _folder_lock, check_out_dir
-from .validate import check_scheduler
 from .worker import run_batch
 
 __all__ = ["NoImprovement", "TuneInterrupted", "TuneSpec", "robust_cost", "tune"]

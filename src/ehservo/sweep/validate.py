@@ -1,7 +1,8 @@
-"""The rules of a sweep spec and of :func:`ehservo.sweep.run_sweep`'s arguments, checked once,
-on the client, before any run: :class:`~ehservo.sweep.spec.SweepSpec` calls these functions
-while it is built, and the tasks receive the validated spec (no task parses or validates it
-again). Every failure is a :class:`SpecError` naming the table and key."""
+"""The rules of a sweep spec, checked once, on the client, before any run:
+:class:`~ehservo.sweep.spec.SweepSpec` calls these functions while it is built, and the tasks
+receive the validated spec (no task parses or validates it again). Every failure is a
+:class:`SpecError` naming the table and key. The arguments of
+:func:`ehservo.sweep.run_sweep` are checked by :mod:`ehservo.sweep.arguments`."""
 
 from __future__ import annotations
 
@@ -9,11 +10,11 @@ import json
 import math
 from dataclasses import fields, replace
 
-from ._base import SpecError, _check_batch, _hint, _is_int, _is_num
+from ._base import SpecError, _hint, _is_num
 from .forms import form_of, is_options_table, parse_form
 
-__all__ = ["MAX_COMBINATIONS", "MAX_DURATION_S", "MAX_RUNS", "METRICS_FROM_S",
-           "NO_WORKER_TIMEOUT_S", "check_run_args", "check_scheduler"]
+__all__ = ["MAX_COMBINATIONS", "MAX_DURATION_S", "MAX_RUNS", "METRICS_FROM_S", "TRAJ_UNITS",
+           "validate_axes", "validate_params"]
 
 #: most combinations of a spec (the product of its axes, counted before expanding them)
 MAX_COMBINATIONS = 10_000
@@ -23,9 +24,6 @@ MAX_RUNS = 1_000_000
 MAX_DURATION_S = 3600.0
 #: default start of the metrics window [s] (simulate()'s)
 METRICS_FROM_S = 1.0
-#: seconds [s] without any Dask worker (all died, none restarted) before a sweep gives up
-#: (the default of ``run_sweep(no_worker_timeout=)`` and ``ehservo sweep --no-worker-timeout``)
-NO_WORKER_TIMEOUT_S = 60.0
 #: control period of a sweep's runs [s] (simulate()'s default); a sine's frequency must stay
 #: below its Nyquist frequency
 _DT = 1e-3
@@ -66,7 +64,17 @@ def _unique(vals):
 
 def canonical_name(spec, table, name):
     """The registry's name of a controller / differentiator (``"Backstepping"`` ->
-    ``"backstepping"``), else SpecError."""
+    ``"backstepping"``), else SpecError.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The spec being built (its ``source``, ``tables``, ``runs`` read).
+    table : str
+        ``"controller"`` or ``"differentiator"``.
+    name : str
+        The name as written in the spec.
+    """
     from ..control.registry import controller_names, get_controller
     from ..differentiators.registry import get_method, method_names
 
@@ -100,13 +108,29 @@ def _grid_lists(spec):
 
 
 def n_values(spec, sw):
-    """Number of values of the list-valued [sweep] keys and of the grids."""
+    """Number of values of the list-valued [sweep] keys and of the grids.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The spec being built (its ``source``, ``tables``, ``runs`` read).
+    sw : dict
+        Its ``[sweep]`` table.
+    """
     n = sum(len(v) for k in _AXIS_KEYS if isinstance(v := sw.get(k), list))
     return n + sum(len(g["grid"]) for g in _grid_lists(spec))
 
 
 def merge_repeats(spec, sw):
-    """Canonical names, and each axis's repeated values merged (in place)."""
+    """Canonical names, and each axis's repeated values merged (in place).
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The spec being built (its ``source``, ``tables``, ``runs`` read).
+    sw : dict
+        Its ``[sweep]`` table.
+    """
     for t in ("controller", "differentiator"):
         v = sw[t]
         if isinstance(v, list) and not v:
@@ -137,7 +161,15 @@ def merge_repeats(spec, sw):
 def check_count(spec, sw):
     """Refuse (SpecError with the count and the cap) more than MAX_COMBINATIONS
     combinations or MAX_RUNS runs, counted from the axes' lengths (exactly the number
-    the spec's expansion builds)."""
+    the spec's expansion builds).
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The spec being built (its ``source``, ``tables``, ``runs`` read).
+    sw : dict
+        Its ``[sweep]`` table.
+    """
     def n(v):
         return max(len(v), 1) if isinstance(v, list) else 1
 
@@ -174,7 +206,17 @@ def check_count(spec, sw):
 
 # ---- the axes and the trajectory -----------------------------------------------------------
 def axis_values(spec, sw, key):
-    """The values of a [sweep] key (a list, or one value); SpecError for an empty list."""
+    """The values of a [sweep] key (a list, or one value); SpecError for an empty list.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The spec being built (its ``source``, ``tables``, ``runs`` read).
+    sw : dict
+        Its ``[sweep]`` table.
+    key : str
+        The key (``"controller"``, ``"duration"``, ...).
+    """
     v = sw.get(key)
     vals = v if isinstance(v, list) else [v]
     if not vals:
@@ -183,8 +225,16 @@ def axis_values(spec, sw, key):
 
 
 def validate_axes(spec, sw):
-    """The [sweep] axes and the [trajectory] table; sets ``spec.metrics_from`` and
-    ``spec.window_warning``."""
+    """The [sweep] axes and the [trajectory] table; sets ``spec.metrics_from`` [s] and
+    ``spec.window_warning``.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The spec being built (its ``source``, ``tables``, ``runs`` read).
+    sw : dict
+        Its ``[sweep]`` table.
+    """
     src = spec.source
     for tr in axis_values(spec, sw, "trajectory"):
         if tr not in _TRAJ_OPTS:
@@ -302,6 +352,11 @@ def validate_params(spec) -> dict:
     """The [plant], [sensors], [model] fields against their dataclasses, and the controller
     / differentiator options against the laws' and methods' own constructors.
 
+    Parameters
+    ----------
+    spec : SweepSpec
+        The spec being built (its ``source``, ``tables``, ``runs`` read).
+
     Returns
     -------
     dict
@@ -360,43 +415,3 @@ def _check_names(spec, table, name):
             except (ValueError, TypeError) as exc:
                 what = f"[{table}] {k} = {c!r}" if k else f"[sweep] {table} = {name!r}"
                 raise SpecError(f"{spec.source}: {what}: {exc}") from None
-
-
-# ---- run_sweep's arguments ------------------------------------------------------------------
-def check_scheduler(scheduler):
-    """TypeError unless ``scheduler`` is None, an address string or a Dask client; a string
-    must be an address Dask can parse (SpecError naming it)."""
-    if scheduler is None:
-        return
-    if isinstance(scheduler, str):
-        if not scheduler.strip():
-            raise SpecError("scheduler: an empty address; give tcp://host:port")
-        return
-    if not (callable(getattr(scheduler, "submit", None))
-            and callable(getattr(scheduler, "scheduler_info", None))):
-        raise TypeError(f"scheduler must be None, an address 'tcp://host:port' or a "
-                        f"distributed.Client, got {type(scheduler).__name__} {scheduler!r}")
-
-
-def check_timeout(value):
-    """``no_worker_timeout``: None (the default) or seconds > 0 (SpecError otherwise)."""
-    if value is None:
-        return NO_WORKER_TIMEOUT_S
-    if isinstance(value, bool) or not isinstance(value, int | float) or not (
-            math.isfinite(value) and value > 0):
-        raise SpecError(f"no_worker_timeout must be a finite number of seconds > 0, got "
-                        f"{value!r}")
-    return float(value)
-
-
-def check_run_args(spec, *, workers, batch, no_worker_timeout, scheduler):
-    """``run_sweep``'s arguments: ``(batch, timeout)`` with the defaults filled in (the
-    spec's ``[sweep] batch``, :data:`NO_WORKER_TIMEOUT_S`); SpecError or TypeError naming
-    the argument."""
-    if workers is not None and not _is_int(workers, 1):
-        raise SpecError(f"workers must be an integer >= 1, got {workers!r}")
-    batch = _check_batch(batch, "batch")
-    batch = batch if batch is not None else spec.batch
-    timeout = check_timeout(no_worker_timeout)
-    check_scheduler(scheduler)
-    return batch, timeout
