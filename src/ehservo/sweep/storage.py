@@ -136,9 +136,11 @@ def read_units(out) -> dict:
 
     for f in sorted(Path(out, "runs").glob("part-*.parquet")):
         try:
-            return schema_units(pq.read_schema(f))
+            units = schema_units(pq.read_schema(f))
         except (OSError, ValueError):  # unreadable: the next one
             continue
+        if units:  # a part written before the units were: the next one
+            return units
     return {}
 
 
