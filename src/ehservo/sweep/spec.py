@@ -53,7 +53,7 @@ import numpy as np
 from ..io import SignalFileError, read_toml
 from . import validate as _v
 from ._base import SpecError, _check_batch, _hint, _is_int, _is_num
-from .forms import FORMS, form_of, is_options_table
+from .forms import FORMS, Constant, form_of, is_options_table
 from .validate import (
     _AXIS_KEYS,
     _SWEEP_KEYS,
@@ -281,7 +281,8 @@ class SweepSpec:
         """BenchParams with the constants of [plant] (what the controller is designed on)."""
         from ..plant import BenchParams
 
-        const = {k: v for k, v in self.tables["plant"].items() if not isinstance(v, dict)}
+        const = {k: v for k, v in self.tables["plant"].items()
+                 if isinstance(form_of(v), Constant)}
         return BenchParams(**const)
 
     def trajectory(self, name, duration):
