@@ -14,8 +14,8 @@ import numbers
 import numpy as np
 
 __all__ = ["DT_RANGE", "MAX_DURATION_S", "MAX_RK4_STEPS", "MAX_SUBSTEPS", "add_name",
-           "check_dt", "check_finite", "check_integer", "check_positive", "check_state_vector",
-           "lookup_name", "normalise_name", "remove_name"]
+           "check_dt", "check_fields", "check_finite", "check_integer", "check_positive",
+           "check_state_vector", "lookup_name", "normalise_name", "remove_name"]
 
 
 #: sampling periods [s] accepted everywhere (library and CLI, from this one definition):
@@ -217,6 +217,68 @@ def check_state_vector(name: str, value, size: int) -> np.ndarray:
     if bad.size:
         raise ValueError(f"{name} must be finite; entry {int(bad[0])} is {arr[bad[0]]!r}")
     return arr
+
+
+def _choices_text(choices) -> str:
+    items = [repr(c) for c in choices]
+    return " or ".join(items) if len(items) <= 2 else "one of " + ", ".join(items)
+
+
+def check_fields(obj, *, prefix: str | None = None, names=None) -> None:
+    """Check every field of a settings dataclass against what it declares.
+
+    Reads the metadata of :func:`ehservo.fields.quantity` (choices, whole number, bounds,
+    None allowed); fields declared without it are not checked. Called from the dataclasses'
+    ``__post_init__``; cross-field checks (``p_min < pT``) stay with the class.
+
+    Parameters
+    ----------
+    obj : dataclass instance
+        The settings.
+    prefix : str, optional
+        Put before each field name in the messages (default ``"ClassName."``).
+    names : iterable of str, optional
+        Check only these fields (default: all declared ones).
+
+    Raises
+    ------
+    ValueError
+        Naming the field (``"BenchParams.beta must be > 0, got -1.0"``): a value outside
+        the choices, a numeric field given something else than a real number (bools and
+        strings are refused), a NaN or infinite value, a fraction where a whole number is
+        needed, a value out of bounds.
+    """
+    from .fields import bounds_text, settings_fields
+
+    pre = f"{type(obj).__name__}." if prefix is None else prefix
+    only = None if names is None else set(names)
+    for info in settings_fields(obj):
+        if only is not None and info.name not in only:
+            continue
+        name, v = f"{pre}{info.name}", getattr(obj, info.name)
+        if v is None and info.optional:
+            continue
+        if info.choices is not None:
+            if isinstance(v, bool | np.bool_) or v not in info.choices:
+                raise ValueError(f"{name} must be {_choices_text(info.choices)}, got {v!r}")
+            continue
+        if info.unit is None and info.bounds is None and not info.integer:
+            continue  # not a number (a tuple, a model): the class checks it
+        if isinstance(v, bool | np.bool_) or not isinstance(v, numbers.Real):
+            raise ValueError(f"{name} must be a real number, got {v!r}")
+        if not math.isfinite(v):
+            raise ValueError(f"{name} must be finite, got {v!r}")
+        rng = bounds_text(info)
+        if info.integer and int(v) != v:
+            raise ValueError(f"{name} must be an integer{' ' + rng if rng else ''}, got {v!r}")
+        if info.bounds is not None:
+            lo, hi = info.bounds
+            s = info.strict or ""
+            bad = ((lo is not None and (v <= lo if s in ("low", "both") else v < lo))
+                   or (hi is not None and (v >= hi if s in ("high", "both") else v > hi)))
+            if bad:
+                kind = "an integer " if info.integer else ""
+                raise ValueError(f"{name} must be {kind}{rng}, got {v!r}")
 
 
 def normalise_name(name, *, what: str = "method") -> str:

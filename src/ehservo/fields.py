@@ -19,7 +19,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import MISSING, dataclass
 
-__all__ = ["FieldInfo", "field_info", "field_unit", "quantity"]
+__all__ = ["FieldInfo", "bounds_text", "describe", "field_info", "field_unit", "quantity",
+           "settings_fields"]
 
 
 @dataclass(frozen=True)
@@ -36,17 +37,31 @@ class FieldInfo:
     doc : str or None
         One-line description.
     bounds : tuple or None
-        ``(low, high)`` accepted values (either may be None for no bound).
+        ``(low, high)`` accepted values (either may be None for no bound), inclusive unless
+        ``strict`` says otherwise.
+    strict : {None, "low", "high", "both"}
+        Which ends of ``bounds`` are excluded (``"low"`` with ``(0, None)``: ``> 0``).
+    integer : bool
+        The value must be a whole number (``2`` or ``2.0``).
+    choices : tuple or None
+        The accepted values of a non-numeric field (``("uniform", "gaussian")``).
+    optional : bool
+        None is accepted (it means "computed from the other fields").
     """
 
     name: str
     unit: str | None = None
     doc: str | None = None
     bounds: tuple | None = None
+    strict: str | None = None
+    integer: bool = False
+    choices: tuple | None = None
+    optional: bool = False
 
 
 def quantity(default=MISSING, *, unit: str | None, doc: str, bounds: tuple | None = None,
-             default_factory=MISSING, **field_kwargs):
+             strict: str | None = None, integer: bool = False, choices: tuple | None = None,
+             optional: bool = False, default_factory=MISSING, **field_kwargs):
     """A :func:`dataclasses.field` carrying its unit, description and bounds.
 
     Parameters
@@ -58,7 +73,15 @@ def quantity(default=MISSING, *, unit: str | None, doc: str, bounds: tuple | Non
     doc : str
         One-line description.
     bounds : tuple or None, optional
-        ``(low, high)``; None for either end means unbounded.
+        ``(low, high)``, inclusive; None for either end means unbounded.
+    strict : {None, "low", "high", "both"}, optional
+        Ends of ``bounds`` that are excluded.
+    integer : bool, optional
+        The value must be a whole number.
+    choices : tuple or None, optional
+        Accepted values of a non-numeric field.
+    optional : bool, optional
+        None is accepted.
     default_factory : callable, optional
         As in :func:`dataclasses.field`.
     **field_kwargs
@@ -69,7 +92,10 @@ def quantity(default=MISSING, *, unit: str | None, doc: str, bounds: tuple | Non
     dataclasses.Field
     """
     metadata = dict(field_kwargs.pop("metadata", {}) or {})
-    metadata.update(unit=unit, doc=doc, bounds=bounds)
+    if strict not in (None, "low", "high", "both"):
+        raise ValueError(f"strict must be None, 'low', 'high' or 'both', got {strict!r}")
+    metadata.update(unit=unit, doc=doc, bounds=bounds, strict=strict, integer=integer,
+                    choices=choices, optional=optional)
     return dataclasses.field(default=default, default_factory=default_factory,
                              metadata=metadata, **field_kwargs)
 
@@ -94,7 +120,9 @@ def field_info(cls, name: str) -> FieldInfo | None:
         if f.name == name:
             md = f.metadata
             return FieldInfo(name=name, unit=md.get("unit"), doc=md.get("doc"),
-                             bounds=md.get("bounds"))
+                             bounds=md.get("bounds"), strict=md.get("strict"),
+                             integer=bool(md.get("integer", False)),
+                             choices=md.get("choices"), optional=bool(md.get("optional", False)))
     return None
 
 
@@ -114,3 +142,79 @@ def field_unit(cls, name: str) -> str | None:
     """
     info = field_info(cls, name)
     return None if info is None else info.unit
+
+
+def settings_fields(cls) -> list[FieldInfo]:
+    """The :class:`FieldInfo` of every field of ``cls`` declared with :func:`quantity`.
+
+    Parameters
+    ----------
+    cls : type or object
+        A dataclass or an instance of one.
+
+    Returns
+    -------
+    list of FieldInfo
+        In field order.
+    """
+    return [field_info(cls, f.name) for f in dataclasses.fields(cls) if "doc" in f.metadata]
+
+
+def _num(x) -> str:
+    return f"{x:g}" if isinstance(x, float) else str(x)
+
+
+def bounds_text(info: FieldInfo) -> str:
+    """The accepted range of a field in words: ``"> 0"``, ``"in (0, 1]"``, ``"<= 52"``, ``""``.
+
+    Parameters
+    ----------
+    info : FieldInfo
+        The field.
+
+    Returns
+    -------
+    str
+        Empty when the field has no bounds.
+    """
+    if info.bounds is None:
+        return ""
+    lo, hi = info.bounds
+    s = info.strict or ""
+    lo_open, hi_open = s in ("low", "both"), s in ("high", "both")
+    if lo is not None and hi is not None:
+        return (f"in {'(' if lo_open else '['}{_num(lo)}, {_num(hi)}"
+                f"{')' if hi_open else ']'}")
+    if lo is not None:
+        return f"{'>' if lo_open else '>='} {_num(lo)}"
+    if hi is not None:
+        return f"{'<' if hi_open else '<='} {_num(hi)}"
+    return ""
+
+
+def describe(info: FieldInfo, *, bounds: bool = True) -> str:
+    """One line for docs and generated comments: ``"effective bulk modulus [Pa], > 0"``.
+
+    Parameters
+    ----------
+    info : FieldInfo
+        The field.
+    bounds : bool
+        Append the accepted range (:func:`bounds_text`) and the choices.
+
+    Returns
+    -------
+    str
+    """
+    text = info.doc or ""
+    if info.unit is not None:
+        text += f" [{info.unit}]"
+    if bounds:
+        rng = bounds_text(info)
+        if info.integer:
+            rng = f"integer {rng}".strip()
+        if rng:
+            text += f", {rng}"
+        if info.choices:
+            text += ", one of " + ", ".join(repr(c) for c in info.choices)
+    return text

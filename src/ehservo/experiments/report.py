@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import inspect
 import math
-import re
 from dataclasses import asdict
 from pathlib import Path
 
+from ..fields import settings_fields
 from ..io.writers import dumps_strict
 from ..plant import BenchParams
 
@@ -27,17 +26,9 @@ COMPARISONS = (
      "polynomial, backstepping, max dynamic error"),
 )
 
-_FIELD = re.compile(r"^\s+(\w+): [\w\[\], ]+ = .*?#\s*(.*)$")
-
-
 def param_sources(cls=BenchParams) -> dict:
-    """Field name -> the comment after its default in the dataclass source (unit; source)."""
-    out = {}
-    for line in inspect.getsource(cls).splitlines():
-        m = _FIELD.match(line)
-        if m:
-            out[m.group(1)] = m.group(2).strip()
-    return out
+    """Field name -> its declared description and unit (:func:`ehservo.fields.quantity`)."""
+    return {info.name: f"[{info.unit}] {info.doc}" for info in settings_fields(cls)}
 
 
 def _clean(v):

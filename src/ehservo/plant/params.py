@@ -14,12 +14,17 @@ from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 
+from ..checks import check_fields
+from ..fields import quantity
+
 __all__ = [
+    "PARAM_INDEX",
     "PARAM_NAMES",
     "N_PARAMS",
     "BenchParams",
     "centre_leakage_coefficient",
     "dead_volume_for_frequency",
+    "index_name",
     "natural_frequency",
 ]
 
@@ -158,74 +163,80 @@ V_D_DEFAULT = dead_volume_for_frequency(
 class BenchParams:
     """Physical and numerical parameters of the bench (SI units; absolute pressures).
 
-    Every field is validated in ``__post_init__``; bad values raise ``ValueError`` naming the
-    field. Use ``dataclasses.replace(p, beta=1.2e9)`` or ``BenchParams(beta=1.2e9)`` to
-    override, and :meth:`with_natural_frequency` to recompute ``V_D`` for another beta.
+    Each field declares its unit, range and source once (:func:`ehservo.fields.quantity`);
+    ``__post_init__`` checks them (:func:`ehservo.checks.check_fields`): bad values raise
+    ``ValueError`` naming the field. Use ``dataclasses.replace(p, beta=1.2e9)`` or
+    ``BenchParams(beta=1.2e9)`` to override, and :meth:`with_natural_frequency` to
+    recompute ``V_D`` for another beta.
     """
 
-    M: float = M_PAPER  # moving mass [kg]; paper Table 1
-    S: float = S_PAPER  # annular piston area [m^2]; paper Table 1, pi/4 (0.05^2 - 0.03^2)
-    l: float = L_DEFAULT  # stroke [m]; choice = LVDT range 330 mm (paper sec. 5)
-    beta: float = BETA_DEFAULT  # effective bulk modulus [Pa]; typical value, range 0.7e9-1.4e9
-    V_D: float = V_D_DEFAULT  # dead volume per chamber [m^3]; computed: 285 Hz at y = 30 mm
-    R: float = R_VALVE  # per valve [m^3 s^-1 Pa^-1/2]; datasheet: 19 l/min @ 35 bar/land
-    n_valves: int = 2  # identical valves in parallel, same input [-]; paper sec. 3
-    pP: float = 71e5  # supply, absolute [Pa]; typical (70 bar gauge), range 70-210 bar
-    pT: float = 1e5  # tank pressure, absolute [Pa]; typical value, about 1 bar
-    p_min: float = 0.1e5  # cavitation floor, absolute [Pa]; typical value, range 0.01-0.3 bar
-    p_reg: float = 1e5  # sqrt regularisation (laminar transition) [Pa]; numerical, range 0.3-3 bar
-    C_leak: float = 0.0  # leakage 1 -> 2 [m^3 s^-1 Pa^-1]; optional, typical 0-1e-12
-    F_C: float = 40.0  # Coulomb friction [N]; typical, range 20-200 N (paper: 'low')
-    F_S: float = 60.0  # static (breakaway) friction [N]; typical value, range F_C..2 F_C
-    v_s: float = 0.01  # Stribeck velocity [m/s]; typical value, range 0.005-0.05
-    v_tanh: float = 1e-3  # tanh smoothing velocity of sign(v) [m/s]; numerical, range 1e-4..5e-3
-    b: float = 300.0  # viscous friction [N s m^-1]; typical value, range 100-2000
-    g_y: float = -9.81  # gravity along +y [m s^-2]; paper eq. (7) -M g: vertical bench, y up
-    omega_v: float = 2 * math.pi * 1000.0  # spool natural frequency [rad/s]; paper: 1 kHz at 5 %
-    zeta_v: float = 0.7  # spool damping ratio [-]; typical value, range 0.5-0.9
-    rate_v: float = 2000.0  # spool rate limit [1/s, full openings per s]; typical, ~300 Hz at 100 %
-    k_stop: float = 1e7  # end-stop stiffness beyond |y| = l/2 [N/m]; numerical choice
-    c_stop: float = 1e4  # end-stop damping [N s m^-1]; numerical choice (~0.65 of critical)
+    M: float = quantity(M_PAPER, unit="kg", doc="moving mass; paper Table 1",
+                        bounds=(0, None), strict="low")
+    S: float = quantity(S_PAPER, unit="m^2", doc="annular piston area; paper Table 1, "
+                        "pi/4 (0.05^2 - 0.03^2)", bounds=(0, None), strict="low")
+    l: float = quantity(L_DEFAULT, unit="m", doc="stroke; choice = LVDT range 330 mm "
+                        "(paper sec. 5)", bounds=(0, None), strict="low")
+    beta: float = quantity(BETA_DEFAULT, unit="Pa", doc="effective bulk modulus; typical "
+                           "value, range 0.7e9-1.4e9", bounds=(0, None), strict="low")
+    V_D: float = quantity(V_D_DEFAULT, unit="m^3", doc="dead volume per chamber; computed: "
+                          "285 Hz at y = 30 mm", bounds=(0, None), strict="low")
+    R: float = quantity(R_VALVE, unit="m^3 s^-1 Pa^-1/2", doc="flow coefficient per valve; "
+                        "datasheet: 19 l/min @ 35 bar/land", bounds=(0, None), strict="low")
+    n_valves: int = quantity(2, unit="-", doc="identical valves in parallel, same input; "
+                             "paper sec. 3", bounds=(0, None), strict="low", integer=True)
+    pP: float = quantity(71e5, unit="Pa", doc="supply pressure, absolute; typical (70 bar "
+                         "gauge), range 70-210 bar", bounds=(0, None), strict="low")
+    pT: float = quantity(1e5, unit="Pa", doc="tank pressure, absolute; typical value, about "
+                         "1 bar", bounds=(0, None), strict="low")
+    p_min: float = quantity(0.1e5, unit="Pa", doc="cavitation floor, absolute; typical value, "
+                            "range 0.01-0.3 bar", bounds=(0, None))
+    p_reg: float = quantity(1e5, unit="Pa", doc="sqrt regularisation (laminar transition); "
+                            "numerical, range 0.3-3 bar", bounds=(0, None), strict="low")
+    C_leak: float = quantity(0.0, unit="m^3 s^-1 Pa^-1", doc="leakage 1 -> 2; optional, "
+                             "typical 0-1e-12", bounds=(0, None))
+    F_C: float = quantity(40.0, unit="N", doc="Coulomb friction; typical, range 20-200 N "
+                          "(paper: 'low')", bounds=(0, None))
+    F_S: float = quantity(60.0, unit="N", doc="static (breakaway) friction; typical value, "
+                          "range F_C..2 F_C", bounds=(0, None))
+    v_s: float = quantity(0.01, unit="m/s", doc="Stribeck velocity; typical value, range "
+                          "0.005-0.05", bounds=(0, None), strict="low")
+    v_tanh: float = quantity(1e-3, unit="m/s", doc="tanh smoothing velocity of sign(v); "
+                             "numerical, range 1e-4..5e-3", bounds=(0, None), strict="low")
+    b: float = quantity(300.0, unit="N s/m", doc="viscous friction; typical value, range "
+                        "100-2000", bounds=(0, None))
+    g_y: float = quantity(-9.81, unit="m/s^2", doc="gravity along +y; paper eq. (7) -M g: "
+                          "vertical bench, y up")
+    omega_v: float = quantity(2 * math.pi * 1000.0, unit="rad/s", doc="spool natural "
+                              "frequency; paper: 1 kHz at 5 %", bounds=(0, None),
+                              strict="low")
+    zeta_v: float = quantity(0.7, unit="-", doc="spool damping ratio; typical value, range "
+                             "0.5-0.9", bounds=(0, None), strict="low")
+    rate_v: float = quantity(2000.0, unit="1/s", doc="spool rate limit, full openings per s; "
+                             "typical, ~300 Hz at 100 %", bounds=(0, None), strict="low")
+    k_stop: float = quantity(1e7, unit="N/m", doc="end-stop stiffness beyond |y| = l/2; "
+                             "numerical choice", bounds=(0, None))
+    c_stop: float = quantity(1e4, unit="N s/m", doc="end-stop damping; numerical choice "
+                             "(~0.65 of critical)", bounds=(0, None))
     # ---- bench imperfections; 0 = the ideal valve ---------------------------------------
-    null_bias: float = 0.0  # null bias [fraction of rated input]; MOOG G761: null shift < 2 %
-    hysteresis: float = 0.0  # input play, full width [-]; G761: threshold < 0.5 %, hyst. < 3 %
-    K_c0: float = 0.0  # valve-centre leak per valve [m^3/(s Pa)]; Merritt K_c0 = Q_c / (2 p_s)
+    null_bias: float = quantity(0.0, unit="-", doc="valve null bias, fraction of rated input "
+                                "(larger is a faulty valve); MOOG G761: null shift < 2 %",
+                                bounds=(-0.25, 0.25))
+    hysteresis: float = quantity(0.0, unit="-", doc="input play, full width, fraction of rated "
+                                 "input; G761: threshold < 0.5 %, hyst. < 3 %",
+                                 bounds=(0, 0.5))
+    K_c0: float = quantity(0.0, unit="m^3 s^-1 Pa^-1", doc="valve-centre leakage per valve; "
+                           "Merritt K_c0 = Q_c / (2 p_s)", bounds=(0, None))
     # ---- single-rod cylinders; 1 = the paper's double rod --------------------------------
-    area_ratio: float = 1.0  # chamber 2's annular area over chamber 1's, A2 / A1 [-] (A1 = S)
+    area_ratio: float = quantity(1.0, unit="-", doc="chamber 2's annular area over chamber "
+                                 "1's, A2 / A1 (A1 = S; 0.6 for a 63/40 mm single rod)",
+                                 bounds=(0, 10), strict="low")
 
     def __post_init__(self):
-        positive = (
-            "M S l beta V_D R n_valves pP pT p_reg v_s v_tanh omega_v zeta_v rate_v area_ratio"
-            .split()
-        )
-        nonneg = "p_min C_leak F_C F_S b k_stop c_stop hysteresis K_c0".split()
-        for f in fields(self):
-            val = getattr(self, f.name)
-            if isinstance(val, bool) or not isinstance(val, (int, float, np.floating, np.integer)):
-                raise ValueError(f"BenchParams.{f.name} must be a real number, got {val!r}")
-            if not math.isfinite(val):
-                raise ValueError(f"BenchParams.{f.name} must be finite, got {val!r}")
-        for name in positive:
-            if getattr(self, name) <= 0:
-                raise ValueError(f"BenchParams.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in nonneg:
-            if getattr(self, name) < 0:
-                raise ValueError(f"BenchParams.{name} must be >= 0, got {getattr(self, name)!r}")
-        if int(self.n_valves) != self.n_valves:
-            raise ValueError(f"BenchParams.n_valves must be an integer, got {self.n_valves!r}")
+        check_fields(self)
         if not self.p_min < self.pT:
             raise ValueError(f"BenchParams.p_min must be < pT, got {self.p_min!r} >= {self.pT!r}")
         if not self.pT < self.pP:
             raise ValueError(f"BenchParams.pP must be > pT, got {self.pP!r} <= {self.pT!r}")
-        if not abs(self.null_bias) <= 0.25:
-            raise ValueError(f"BenchParams.null_bias must be in [-0.25, 0.25] (fraction of rated "
-                             f"input; a larger bias is a faulty valve), got {self.null_bias!r}")
-        if not self.area_ratio <= 10.0:
-            raise ValueError(f"BenchParams.area_ratio must be in (0, 10] (A2 / A1: 0.6 for a "
-                             f"63/40 mm single rod, 1 for a double rod), got {self.area_ratio!r}")
-        if not self.hysteresis <= 0.5:
-            raise ValueError(f"BenchParams.hysteresis must be in [0, 0.5] (full width, fraction "
-                             f"of rated input), got {self.hysteresis!r}")
 
     # ---- presets ------------------------------------------------------------------------
     @classmethod
@@ -346,12 +357,24 @@ class BenchParams:
 PARAM_NAMES = tuple(f.name for f in fields(BenchParams))
 N_PARAMS = len(PARAM_NAMES)
 
-# index constants for the numba kernels (kept in sync with the dataclass field order)
-(
-    I_M, I_S, I_L, I_BETA, I_VD, I_R, I_NV, I_PP, I_PT, I_PMIN, I_PREG, I_CLEAK, I_FC, I_FS,
-    I_VS, I_VTANH, I_B, I_GY, I_WV, I_ZV, I_RV, I_KSTOP, I_CSTOP,
-    I_NULLB, I_HYST, I_KC0, I_AR,
-) = range(N_PARAMS)  # fmt: skip
+#: kernel index names that are not the rule's ``"I_" + name.upper()`` without underscores
+#: (short where the kernels' formulas use them often)
+_INDEX_ALIASES = {"n_valves": "I_NV", "omega_v": "I_WV", "zeta_v": "I_ZV", "rate_v": "I_RV",
+                  "null_bias": "I_NULLB", "hysteresis": "I_HYST", "area_ratio": "I_AR"}
+
+
+def index_name(name: str) -> str:
+    """The module constant holding the position of field ``name`` in :data:`PARAM_NAMES`.
+
+    ``"beta"`` -> ``"I_BETA"``, ``"V_D"`` -> ``"I_VD"``, ``"n_valves"`` -> ``"I_NV"``.
+    """
+    return _INDEX_ALIASES.get(name, "I_" + name.upper().replace("_", ""))
+
+
+#: field name -> its index in ``to_array()``; the constants ``I_M``, ``I_S``, ``I_BETA``, ...
+#: below are generated from it (module-level ints, which numba compiles as constants)
+PARAM_INDEX = {n: i for i, n in enumerate(PARAM_NAMES)}
+globals().update({index_name(n): i for n, i in PARAM_INDEX.items()})
 
 
 def natural_frequency(params=None, y=Y_HYD_PAPER):

@@ -10,13 +10,14 @@ seed gives the same readings.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
 from numba import njit
 
+from ..checks import check_fields
+from ..fields import quantity
 from .params import BenchParams
 
 __all__ = ["SENSOR_CHANNELS", "SN", "SensorParams", "Sensors", "adc_quantise",
@@ -121,46 +122,37 @@ def adc_quantise_array(x, lo, hi, bits):
 
 @dataclass(frozen=True)
 class SensorParams:
-    """Sensor ranges and accuracies (SI units; pressures absolute)."""
+    """Sensor ranges and accuracies (SI units; pressures absolute).
 
-    y_range: float = 0.33  # LVDT measuring range [m], centred on mid-stroke; paper sec. 5
-    # LVDT noise bound [m]; typical value (~2 LSB, as in the differentiator acceptance tests),
-    # range 1e-6..5e-5
-    y_noise: float = 10e-6
-    adc_bits: int = 16  # ADC resolution [bit]; dSPACE DS1104 datasheet (LSB 5.0 um on 330 mm)
-    p_fs: float = 100e5  # chamber sensors full scale [Pa]; choice: 0-100 bar for pP = 71 bar abs
-    p_acc: float = 0.001  # chamber accuracy [fraction of FS]; paper sec. 5 (0.1 %)
-    pP_fs: float = 100e5  # supply sensor full scale [Pa]; choice, 0-100 bar
-    pP_acc: float = 0.0015  # supply accuracy [fraction of FS]; paper sec. 5 (0.15 %)
-    pT_fs: float = 10e5  # tank sensor full scale [Pa]; choice, 0-10 bar
-    pT_acc: float = 0.0025  # tank accuracy [fraction of FS]; paper sec. 5 (0.25 %)
-    noise: str = "uniform"  # "uniform" (bounded) or "gaussian" (sigma = bound / 3)
+    Each field declares its unit, range and source once (:func:`ehservo.fields.quantity`);
+    bad values raise ``ValueError`` naming the field.
+    """
+
+    y_range: float = quantity(0.33, unit="m", doc="LVDT measuring range, centred on "
+                              "mid-stroke; paper sec. 5", bounds=(0, None), strict="low")
+    y_noise: float = quantity(10e-6, unit="m", doc="LVDT noise bound; typical value (~2 LSB, "
+                              "as in the differentiator acceptance tests), range 1e-6..5e-5",
+                              bounds=(0, None))
+    adc_bits: int = quantity(16, unit="bit", doc="ADC resolution (<= 52: float64 "
+                             "resolution); dSPACE DS1104 datasheet (LSB 5.0 um on 330 mm)",
+                             bounds=(1, 52), integer=True)
+    p_fs: float = quantity(100e5, unit="Pa", doc="chamber sensors full scale; choice: "
+                           "0-100 bar for pP = 71 bar abs", bounds=(0, None), strict="low")
+    p_acc: float = quantity(0.001, unit="-", doc="chamber accuracy, fraction of full scale; "
+                            "paper sec. 5 (0.1 %)", bounds=(0, None))
+    pP_fs: float = quantity(100e5, unit="Pa", doc="supply sensor full scale; choice, "
+                            "0-100 bar", bounds=(0, None), strict="low")
+    pP_acc: float = quantity(0.0015, unit="-", doc="supply accuracy, fraction of full scale; "
+                             "paper sec. 5 (0.15 %)", bounds=(0, None))
+    pT_fs: float = quantity(10e5, unit="Pa", doc="tank sensor full scale; choice, 0-10 bar",
+                            bounds=(0, None), strict="low")
+    pT_acc: float = quantity(0.0025, unit="-", doc="tank accuracy, fraction of full scale; "
+                             "paper sec. 5 (0.25 %)", bounds=(0, None))
+    noise: str = quantity("uniform", unit=None, doc="noise model: 'uniform' (bounded) or "
+                          "'gaussian' (sigma = bound / 3)", choices=("uniform", "gaussian"))
 
     def __post_init__(self):
-        for name in ("y_range", "y_noise", "adc_bits", "p_fs", "p_acc", "pP_fs", "pP_acc",
-                     "pT_fs", "pT_acc"):
-            val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, (int, float, np.integer,
-                                                             np.floating)):
-                raise TypeError(f"SensorParams.{name} must be a number, got {val!r}")
-            if not math.isfinite(val):
-                raise ValueError(f"SensorParams.{name} must be finite, got {val!r}")
-        if self.adc_bits > 52:
-            raise ValueError(f"SensorParams.adc_bits must be <= 52 (float64 resolution), "
-                             f"got {self.adc_bits!r}")
-        for name in ("y_range", "adc_bits", "p_fs", "pP_fs", "pT_fs"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"SensorParams.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("y_noise", "p_acc", "pP_acc", "pT_acc"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"SensorParams.{name} must be >= 0, got {getattr(self, name)!r}")
-        if isinstance(self.adc_bits, bool) or int(self.adc_bits) != self.adc_bits \
-                or self.adc_bits < 1:
-            raise ValueError(f"SensorParams.adc_bits must be an integer >= 1, "
-                             f"got {self.adc_bits!r}")
-        if self.noise not in ("uniform", "gaussian"):
-            raise ValueError(f"SensorParams.noise must be 'uniform' or 'gaussian', "
-                             f"got {self.noise!r}")
+        check_fields(self)
 
     @property
     def y_lsb(self):
