@@ -68,3 +68,4 @@ plugins:
             filters: ["!^_"]
             extensions:
               - docs/griffe_rst.py:RstToMarkdown
+              - docs/griffe_rst.py:FieldMetadata

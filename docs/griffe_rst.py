@@ -5,13 +5,23 @@ The docstrings use numpydoc with Sphinx cross-reference roles (``:class:`BenchPa
 print literally or run together. This turns each role into inline code (the last dotted part
 when the target starts with ``~``) and each simple table (three ``====`` rule lines) into a
 code block. Loaded by mkdocstrings (``extensions`` in mkdocs.yml); the sources are not changed.
+
+:class:`FieldMetadata` documents each settings field from its one declaration
+(:func:`ehservo.fields.quantity`): the field's description, unit and range become the
+attribute's docstring, and its default the attribute's value.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import importlib
 import re
+import sys
+from pathlib import Path
 
 import griffe
+
+_SRC = str(Path(__file__).resolve().parent.parent / "src")
 
 _ROLE = re.compile(r":(?:py:)?(?:class|func|meth|mod|data|attr|obj|exc|const):`(~?)([^`]+)`")
 
@@ -44,3 +54,39 @@ class RstToMarkdown(griffe.Extension):
     def on_instance(self, *, obj: griffe.Object, **kwargs) -> None:
         if obj.docstring is not None:
             obj.docstring.value = _tables_as_code(_ROLE.sub(_code, obj.docstring.value))
+
+
+def field_docs(cls) -> dict:
+    """Field name -> (docstring, default's repr or None) of the dataclass ``cls``'s fields
+    declared with :func:`ehservo.fields.quantity`."""
+    from ehservo.fields import describe, settings_fields
+
+    defaults = {f.name: f.default for f in dataclasses.fields(cls)}
+    out = {}
+    for info in settings_fields(cls):
+        d = defaults[info.name]
+        out[info.name] = (describe(info) + ".",
+                          None if d is dataclasses.MISSING else repr(d))
+    return out
+
+
+class FieldMetadata(griffe.Extension):
+    """Each settings field's description, unit and range, read from its declaration."""
+
+    def on_class_members(self, *, cls: griffe.Class, **kwargs) -> None:
+        if not cls.path.startswith("ehservo."):
+            return
+        if _SRC not in sys.path:
+            sys.path.insert(0, _SRC)
+        try:
+            runtime = getattr(importlib.import_module(cls.module.path), cls.name)
+        except (ImportError, AttributeError):
+            return
+        if not (isinstance(runtime, type) and dataclasses.is_dataclass(runtime)):
+            return
+        for name, (text, default) in field_docs(runtime).items():
+            member = cls.members.get(name)
+            if isinstance(member, griffe.Attribute):
+                member.docstring = griffe.Docstring(text, parent=member)
+                if default is not None:
+                    member.value = default

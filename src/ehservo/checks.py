@@ -248,7 +248,7 @@ def check_fields(obj, *, prefix: str | None = None, names=None) -> None:
         strings are refused), a NaN or infinite value, a fraction where a whole number is
         needed, a value out of bounds.
     """
-    from .fields import bounds_text, settings_fields
+    from .fields import settings_fields
 
     pre = f"{type(obj).__name__}." if prefix is None else prefix
     only = None if names is None else set(names)
@@ -263,22 +263,32 @@ def check_fields(obj, *, prefix: str | None = None, names=None) -> None:
                 raise ValueError(f"{name} must be {_choices_text(info.choices)}, got {v!r}")
             continue
         if info.unit is None and info.bounds is None and not info.integer:
-            continue  # not a number (a tuple, a model): the class checks it
-        if isinstance(v, bool | np.bool_) or not isinstance(v, numbers.Real):
-            raise ValueError(f"{name} must be a real number, got {v!r}")
-        if not math.isfinite(v):
-            raise ValueError(f"{name} must be finite, got {v!r}")
-        rng = bounds_text(info)
-        if info.integer and int(v) != v:
-            raise ValueError(f"{name} must be an integer{' ' + rng if rng else ''}, got {v!r}")
-        if info.bounds is not None:
-            lo, hi = info.bounds
-            s = info.strict or ""
-            bad = ((lo is not None and (v <= lo if s in ("low", "both") else v < lo))
-                   or (hi is not None and (v >= hi if s in ("high", "both") else v > hi)))
-            if bad:
-                kind = "an integer " if info.integer else ""
-                raise ValueError(f"{name} must be {kind}{rng}, got {v!r}")
+            continue  # not a number (a model): the class checks it
+        if isinstance(v, tuple | list | np.ndarray):  # a fixed set of numbers: each entry
+            for i, x in enumerate(v):
+                _check_number(f"{name}[{i}]", x, info)
+        else:
+            _check_number(name, v, info)
+
+
+def _check_number(name: str, v, info) -> None:
+    from .fields import bounds_text
+
+    if isinstance(v, bool | np.bool_) or not isinstance(v, numbers.Real):
+        raise ValueError(f"{name} must be a real number, got {v!r}")
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {v!r}")
+    rng = bounds_text(info)
+    if info.integer and int(v) != v:
+        raise ValueError(f"{name} must be an integer{' ' + rng if rng else ''}, got {v!r}")
+    if info.bounds is not None:
+        lo, hi = info.bounds
+        s = info.strict or ""
+        bad = ((lo is not None and (v <= lo if s in ("low", "both") else v < lo))
+               or (hi is not None and (v >= hi if s in ("high", "both") else v > hi)))
+        if bad:
+            kind = "an integer " if info.integer else ""
+            raise ValueError(f"{name} must be {kind}{rng}, got {v!r}")
 
 
 def normalise_name(name, *, what: str = "method") -> str:

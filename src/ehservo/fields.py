@@ -195,6 +195,10 @@ def bounds_text(info: FieldInfo) -> str:
 def describe(info: FieldInfo, *, bounds: bool = True) -> str:
     """One line for docs and generated comments: ``"effective bulk modulus [Pa], > 0"``.
 
+    The unit and range follow the description's first clause; what comes after its first
+    ``"; "`` (the value's source) stays at the end:
+    ``"moving mass [kg], > 0; paper Table 1"``.
+
     Parameters
     ----------
     info : FieldInfo
@@ -206,7 +210,8 @@ def describe(info: FieldInfo, *, bounds: bool = True) -> str:
     -------
     str
     """
-    text = info.doc or ""
+    head, sep, source = (info.doc or "").partition("; ")
+    text = head
     if info.unit is not None:
         text += f" [{info.unit}]"
     if bounds:
@@ -217,4 +222,4 @@ def describe(info: FieldInfo, *, bounds: bool = True) -> str:
             text += f", {rng}"
         if info.choices:
             text += ", one of " + ", ".join(repr(c) for c in info.choices)
-    return text
+    return text + sep + source

@@ -27,6 +27,8 @@ import math
 
 import numpy as np
 
+from .checks import check_finite, check_positive
+
 __all__ = [
     "PAPER_SINE_AMPLITUDE",
     "PAPER_SINE_FREQUENCY",
@@ -77,12 +79,6 @@ class _Trajectory:
         return t, np.column_stack(self.evaluate(t))
 
 
-def _check_pos(name, value, cls):
-    if not (isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(value)
-            and value > 0):
-        raise ValueError(f"{cls}.{name} must be a finite number > 0, got {value!r}")
-
-
 class Sine(_Trajectory):
     """``y = offset + amplitude sin(2 pi frequency t + phase)``.
 
@@ -101,8 +97,8 @@ class Sine(_Trajectory):
     """
 
     def __init__(self, amplitude, frequency, offset=0.0, phase=0.0, duration=None):
-        _check_pos("amplitude", amplitude, "Sine")
-        _check_pos("frequency", frequency, "Sine")
+        check_positive("Sine.amplitude", amplitude)
+        check_positive("Sine.frequency", frequency)
         self.amplitude = float(amplitude)
         self.frequency = float(frequency)
         self.offset = float(offset)
@@ -152,10 +148,9 @@ class Quintic(_Trajectory):
     """
 
     def __init__(self, distance, duration, start=0.0, t0=0.0, smooth=False):
-        if not (math.isfinite(distance) and distance != 0):
-            raise ValueError(f"{type(self).__name__}.distance must be finite and != 0, "
-                             f"got {distance!r}")
-        _check_pos("duration", duration, type(self).__name__)
+        if check_finite(f"{type(self).__name__}.distance", distance) == 0:
+            raise ValueError(f"{type(self).__name__}.distance must be != 0, got {distance!r}")
+        check_positive(f"{type(self).__name__}.duration", duration)
         self.distance = float(distance)
         self.duration = float(duration)
         self.start = float(start)
@@ -235,8 +230,7 @@ class HoldMoveHold(_Trajectory):
     def __init__(self, distance, duration, hold_before=0.5, hold_after=1.0, start=0.0,
                  smooth=False):
         for name, val in (("hold_before", hold_before), ("hold_after", hold_after)):
-            if not (math.isfinite(val) and val >= 0):
-                raise ValueError(f"HoldMoveHold.{name} must be finite and >= 0, got {val!r}")
+            check_positive(f"HoldMoveHold.{name}", val, allow_zero=True)
         self.move = Quintic(distance, duration, start=start, t0=hold_before, smooth=smooth)
         self.distance = self.move.distance
         self.duration = self.move.duration
@@ -348,10 +342,8 @@ class Tabulated(_Trajectory):
             k = int(np.flatnonzero(step <= 0)[0]) + 1
             raise ValueError(f"Tabulated.t must be strictly increasing; t[{k}] = {t[k]!r} "
                              f"<= t[{k - 1}] = {t[k - 1]!r}")
-        for name, val, lo in (("smoothing", smoothing, 0.0), ("margin", margin, 0.0)):
-            if not (isinstance(val, (int, float, np.floating)) and math.isfinite(val)
-                    and val >= lo):
-                raise ValueError(f"Tabulated.{name} must be a finite number >= 0, got {val!r}")
+        for name, val in (("smoothing", smoothing), ("margin", margin)):
+            check_positive(f"Tabulated.{name}", val, allow_zero=True)
         if not (isinstance(velocity_fraction, (int, float, np.floating))
                 and 0.0 < velocity_fraction <= 1.0):
             raise ValueError(f"Tabulated.velocity_fraction must be in (0, 1], got "

@@ -51,7 +51,7 @@ does, at the price of more hunting at hold (docs/adaptive-robust.md, "Margins").
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
@@ -61,7 +61,9 @@ from ehservo.plant import BenchParams, f3_nb, g3_nb
 from ehservo.plant.hydraulics import chamber_volumes
 from ehservo.plant.params import I_AR, I_BETA, I_M, I_NV, I_R, I_S
 
-from .backstepping import _check_positive, design_params
+from ..checks import check_fields
+from ..fields import quantity
+from .backstepping import _init_model
 from .desired_compensation import desired_compensation_gains, hydraulic_stiffness_nb
 from .registry import register_controller
 
@@ -225,86 +227,66 @@ def arc_vdot_terms(e1, e2, e3, delta, gamma2_dot, theta_err, theta_dot, tau, u, 
 class AdaptiveRobust:
     """Adaptive robust control on desired compensation (module docstring).
 
-    Parameters
-    ----------
-    c1 : float
-        Error-system gain of e1 [1/s], > 0.
-    c2 : float
-        Error-system gain of e2 [1/s], > 0.
-    c3 : float
-        Error-system gain of e3 [1/s], > 0.
-    gamma1 : float or None
-        Coupling e1 -> e2' [1/s^2], > 0; None gives ``c1**2``.
-    eps_g : float
-        Floor of g3 as a fraction of its balanced-pressure value, in (0, 1] [-].
-    gamma_R : float
-        Adaptation rate of R_scale, >= 0 (0: fixed) [s^-1 per unit of tau].
-    gamma_d : float
-        Adaptation rate of the offset theta_2, >= 0 [s^-1 per unit of tau].
-    R_bounds : tuple of float
-        (min, max) of R_scale [-], 0 < min <= 1 <= max.
-    d_bounds : tuple of float
-        (min, max) of theta_2 [fraction of rated input], min <= 0 <= max, |.| <= 0.25.
-    eps_r : float
-        Robust term's bound eps [m^2/s^5], > 0: ``k_r = g_nom h^2 / (4 eps_r)`` with g_nom
-        the model's g3 at mid-stroke and balanced pressures.
-    R_scale0 : float
-        Initial R_scale estimate [-], inside R_bounds.
-    u_offset0 : float
-        Initial valve-input offset estimate [fraction of rated input], inside d_bounds.
-    f_tau : float or None
-        Corner frequency [Hz] of the first-order smoothing of e3 in the adaptation (not in the
-        feedback), > 0; None: none (the Lyapunov identity of the module docstring is exact
-        only then). The acceleration estimate's noise in e3 (2.9 m/s^2 RMS with the ARD) makes
-        theta_1^ wander at a useful adaptation rate; smoothing it at 20 Hz, 40 times the
-        sine's frequency, keeps the band where the estimates move.
-    tuning : {"e1", "e3"}
-        The error the adaptation integrates: ``"e3"``, the Lyapunov design's (the identity of
-        the module docstring, exact with ``f_tau=None``), or ``"e1"`` (default), its position
-        part ``c1 (c1 + c2) e1``, the value e3 takes once e1 is steady. e3 carries the
-        differentiator's lag (a_hat - a is in phase with the jerk on the sine, so with the
-        regressor's stiffness term), which biases R_scale (1.006 on the ideal bench) and
-        doubles the ideal bench's sine error with the ARD (9.7 um against 4.6 um with exact
-        states); the position part has no estimate in it (docs/adaptive-robust.md).
-    dt : float
-        Control period [s], > 0 (the smoothing factor; ``simulate`` gives its own dt).
-    model : BenchParams or None
-        The design model; None gives :func:`ehservo.control.design_params`.
+    Each field declares its unit, range and meaning once (:func:`ehservo.fields.quantity`).
+
+    Notes
+    -----
+    ``f_tau``: the acceleration estimate's noise in e3 (2.9 m/s^2 RMS with the ARD) makes
+    theta_1^ wander at a useful adaptation rate; smoothing it at 20 Hz, 40 times the sine's
+    frequency, keeps the band where the estimates move. The Lyapunov identity of the module
+    docstring is exact only with ``f_tau=None``.
+
+    ``tuning``: ``"e3"`` is the Lyapunov design's error; ``"e1"`` (default) its position part
+    ``c1 (c1 + c2) e1``, the value e3 takes once e1 is steady. e3 carries the
+    differentiator's lag (a_hat - a is in phase with the jerk on the sine, so with the
+    regressor's stiffness term), which biases R_scale (1.006 on the ideal bench) and doubles
+    the ideal bench's sine error with the ARD (9.7 um against 4.6 um with exact states); the
+    position part has no estimate in it (docs/adaptive-robust.md).
     """
 
-    c1: float = 50.0
-    c2: float = 100.0
-    c3: float = 100.0
-    gamma1: float | None = None
-    eps_g: float = 0.05
-    gamma_R: float = 5000.0
-    gamma_d: float = 300.0
-    R_bounds: tuple = (0.7, 1.3)
-    d_bounds: tuple = (-0.03, 0.03)
-    eps_r: float = 5.0e9
-    R_scale0: float = 1.0
-    u_offset0: float = 0.0
-    f_tau: float | None = 20.0
-    tuning: str = "e1"
-    dt: float = 1e-3
-    model: BenchParams | None = field(default=None, repr=False)
+    c1: float = quantity(50.0, unit="1/s", doc="error-system gain of e1", bounds=(0, None),
+                         strict="low")
+    c2: float = quantity(100.0, unit="1/s", doc="error-system gain of e2", bounds=(0, None),
+                         strict="low")
+    c3: float = quantity(100.0, unit="1/s", doc="error-system gain of e3", bounds=(0, None),
+                         strict="low")
+    gamma1: float | None = quantity(None, unit="1/s^2", doc="coupling e1 -> e2'; None gives "
+                                    "c1**2", bounds=(0, None), strict="low", optional=True)
+    eps_g: float = quantity(0.05, unit="-", doc="floor of g3 as a fraction of its "
+                            "balanced-pressure value", bounds=(0, 1), strict="low")
+    gamma_R: float = quantity(5000.0, unit="1/s per unit of tau", doc="adaptation rate of "
+                              "R_scale (0: fixed)", bounds=(0, None))
+    gamma_d: float = quantity(300.0, unit="1/s per unit of tau", doc="adaptation rate of the "
+                              "offset theta_2", bounds=(0, None))
+    R_bounds: tuple = quantity((0.7, 1.3), unit="-", doc="(min, max) of R_scale, "
+                               "0 < min <= 1 <= max")
+    d_bounds: tuple = quantity((-0.03, 0.03), unit="-", doc="(min, max) of theta_2, fraction "
+                               "of rated input, -0.25 <= min <= 0 <= max <= 0.25")
+    eps_r: float = quantity(5.0e9, unit="m^2/s^5", doc="robust term's bound eps: k_r = g_nom "
+                            "h^2 / (4 eps_r), g_nom the model's g3 at mid-stroke and balanced "
+                            "pressures", bounds=(0, None), strict="low")
+    R_scale0: float = quantity(1.0, unit="-", doc="initial R_scale estimate, inside R_bounds")
+    u_offset0: float = quantity(0.0, unit="-", doc="initial valve-input offset estimate, "
+                                "fraction of rated input, inside d_bounds")
+    f_tau: float | None = quantity(20.0, unit="Hz", doc="corner frequency of the first-order "
+                                   "smoothing of e3 in the adaptation (not in the feedback); "
+                                   "None: none", bounds=(0, None), strict="low", optional=True)
+    tuning: str = quantity("e1", unit=None, doc="the error the adaptation integrates (Notes)",
+                           choices=("e1", "e3"))
+    dt: float = quantity(1e-3, unit="s", doc="control period (the smoothing factor; simulate "
+                         "gives its own dt)", bounds=(0, None), strict="low")
+    model: BenchParams | None = quantity(None, unit=None, doc="the controller's design "
+                                         "model; None gives design_params() of the paper bench",
+                                        optional=True, repr=False)
 
     #: the recorded estimates (name, unit), in SimulationResult.estimates
     ESTIMATES = ARC_ESTIMATES
 
     def __post_init__(self):
         if self.gamma1 is None:
-            _check_positive("AdaptiveRobust", "c1", self.c1)
+            check_fields(self, names=("c1",))
             object.__setattr__(self, "gamma1", float(self.c1) ** 2)
-        for name in ("c1", "c2", "c3", "gamma1", "eps_g", "eps_r"):
-            _check_positive("AdaptiveRobust", name, getattr(self, name))
-        if self.eps_g > 1.0:
-            raise ValueError(f"AdaptiveRobust.eps_g must be <= 1, got {self.eps_g!r}")
-        for name in ("gamma_R", "gamma_d"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
-                    math.isfinite(v) and v >= 0):
-                raise ValueError(f"AdaptiveRobust.{name} must be finite and >= 0, got {v!r}")
+        check_fields(self)
         for name, lo_ok, hi_ok in (("R_bounds", lambda x: 0 < x <= 1, lambda x: x >= 1),
                                    ("d_bounds", lambda x: -0.25 <= x <= 0,
                                     lambda x: 0 <= x <= 0.25)):
@@ -313,8 +295,7 @@ class AdaptiveRobust:
                 lo, hi = (float(x) for x in b)
             except (TypeError, ValueError):
                 raise ValueError(f"AdaptiveRobust.{name} must be (min, max), got {b!r}") from None
-            if not (math.isfinite(lo) and math.isfinite(hi) and lo_ok(lo) and hi_ok(hi)
-                    and hi > lo):
+            if not (lo_ok(lo) and hi_ok(hi) and hi > lo):
                 raise ValueError(f"AdaptiveRobust.{name} = {b!r} out of range (R_bounds: "
                                  "0 < min <= 1 <= max; d_bounds: -0.25 <= min <= 0 <= max "
                                  "<= 0.25)")
@@ -325,16 +306,7 @@ class AdaptiveRobust:
         if not self.d_bounds[0] <= self.u_offset0 <= self.d_bounds[1]:
             raise ValueError(f"AdaptiveRobust.u_offset0 = {self.u_offset0!r} is outside "
                              f"d_bounds {self.d_bounds}")
-        if self.f_tau is not None:
-            _check_positive("AdaptiveRobust", "f_tau", self.f_tau)
-        _check_positive("AdaptiveRobust", "dt", self.dt)
-        if self.tuning not in ("e1", "e3"):
-            raise ValueError(f"AdaptiveRobust.tuning must be 'e1' or 'e3', got {self.tuning!r}")
-        if self.model is None:
-            object.__setattr__(self, "model", design_params())
-        elif not isinstance(self.model, BenchParams):
-            raise ValueError(
-                f"AdaptiveRobust.model must be a BenchParams or None, got {self.model!r}")
+        _init_model(self)
 
     @property
     def h(self):

@@ -78,7 +78,7 @@ unstated units; they are not used. Away from mid-stroke omega_h grows (2100 rad/
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from enum import IntEnum
 
 import numpy as np
@@ -88,6 +88,8 @@ from ehservo.plant import BenchParams, f3_nb, g3_nb
 from ehservo.plant.hydraulics import chamber_volumes
 from ehservo.plant.params import I_AR, I_BETA, I_M, I_NV, I_R, I_S
 
+from ..checks import check_fields
+from ..fields import quantity
 from .registry import register_controller
 
 __all__ = [
@@ -194,49 +196,39 @@ def backstepping_u(yd, vd, ad, jd, y, v, a, p1, p2, pP, pT, gains, pm):
     return min(max(u, -1.0), 1.0)
 
 
-def _check_positive(cls, name, value):
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ValueError(f"{cls}.{name} must be a real number, got {value!r}")
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{cls}.{name} must be finite and > 0, got {value!r}")
+def _init_model(law) -> None:
+    """Set ``law.model`` to :func:`design_params` when None; refuse anything but a
+    :class:`BenchParams` (the message names the law's class)."""
+    if law.model is None:
+        object.__setattr__(law, "model", design_params())
+    elif not isinstance(law.model, BenchParams):
+        raise ValueError(
+            f"{type(law).__name__}.model must be a BenchParams or None, got {law.model!r}")
 
 
 @dataclass(frozen=True)
 class Backstepping:
     """Backstepping controller, eqs. (16)-(21).
 
-    Parameters
-    ----------
-    c1 : float
-        Gain of e1 in the error system (18) [1/s], > 0 (default 50, chosen for the 1 kHz
-        sampled loop; see the module docstring).
-    c2 : float
-        Gain of e2 in (18) [1/s], > 0 (default 700).
-    c3 : float
-        Gain of e3 in (18) [1/s], > 0 (default 700).
-    eps_g : float
-        Floor of g3 as a fraction of its balanced-pressure value, in (0, 1] [-].
-    model : BenchParams or None
-        The controller's design model; None gives ``design_params(BenchParams())``
-        (smoothed friction, :func:`design_params`).
+    Each field declares its unit, range and meaning once (:func:`ehservo.fields.quantity`);
+    the default gains are chosen for the 1 kHz sampled loop (module docstring).
     """
 
-    c1: float = 50.0
-    c2: float = 700.0
-    c3: float = 700.0
-    eps_g: float = 0.05
-    model: BenchParams | None = field(default=None, repr=False)
+    c1: float = quantity(50.0, unit="1/s", doc="gain of e1 in the error system (18)",
+                         bounds=(0, None), strict="low")
+    c2: float = quantity(700.0, unit="1/s", doc="gain of e2 in (18)", bounds=(0, None),
+                         strict="low")
+    c3: float = quantity(700.0, unit="1/s", doc="gain of e3 in (18)", bounds=(0, None),
+                         strict="low")
+    eps_g: float = quantity(0.05, unit="-", doc="floor of g3 as a fraction of its "
+                            "balanced-pressure value", bounds=(0, 1), strict="low")
+    model: BenchParams | None = quantity(None, unit=None, doc="the controller's design "
+                                         "model; None gives design_params(BenchParams()) "
+                                         "(smoothed friction)", optional=True, repr=False)
 
     def __post_init__(self):
-        for name in ("c1", "c2", "c3", "eps_g"):
-            _check_positive("Backstepping", name, getattr(self, name))
-        if self.eps_g > 1.0:
-            raise ValueError(f"Backstepping.eps_g must be <= 1, got {self.eps_g!r}")
-        if self.model is None:
-            object.__setattr__(self, "model", design_params())
-        elif not isinstance(self.model, BenchParams):
-            raise ValueError(
-                f"Backstepping.model must be a BenchParams or None, got {self.model!r}")
+        check_fields(self)
+        _init_model(self)
 
     @property
     def k(self):

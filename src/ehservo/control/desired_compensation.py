@@ -104,7 +104,7 @@ bench's presliding friction is not a damper to design on. Hence:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
@@ -114,8 +114,9 @@ from ehservo.plant import BenchParams, f3_nb, g3_nb
 from ehservo.plant.hydraulics import chamber_volumes
 from ehservo.plant.params import I_AR, I_BETA, I_M, I_NV, I_R, I_S
 
-from .backstepping import _check_positive, design_params
-from .integral import check_integral
+from ..checks import check_fields
+from ..fields import quantity
+from .backstepping import _init_model
 from .registry import register_controller
 
 __all__ = [
@@ -218,51 +219,35 @@ def desired_compensation_u(yd, vd, ad, jd, y, v, a, p1, p2, pP, pT, gains, pm):
 class DesiredCompensation:
     """Desired-compensation backstepping controller (module docstring).
 
-    Parameters
-    ----------
-    c1 : float
-        Error-system gain of e1 [1/s], > 0 (default 50: the rule of the module docstring).
-    c2 : float
-        Error-system gain of e2 [1/s], > 0 (default 100).
-    c3 : float
-        Error-system gain of e3 [1/s], > 0 (default 100).
-    gamma1 : float or None
-        Coupling e1 -> e2' [1/s^2], > 0; None gives ``c1**2``.
-    eps_g : float
-        Floor of g3 as a fraction of its balanced-pressure value, in (0, 1] [-].
-    model : BenchParams or None
-        The controller's design model; None gives :func:`ehservo.control.design_params`
-        of the paper bench.
-    k_i : float
-        Integral gain at the valve input [1/(m s)], >= 0; 0 (default): no integral action
-        (:mod:`ehservo.control.integral`).
-    u_i_max : float
-        Clamp of the integral [fraction of rated input], in (0, 1].
+    Each field declares its unit, range and meaning once (:func:`ehservo.fields.quantity`);
+    ``c1`` = 50 follows the rule of the module docstring; ``k_i`` = 0 (default) means no
+    integral action (:mod:`ehservo.control.integral`).
     """
 
-    c1: float = 50.0
-    c2: float = 100.0
-    c3: float = 100.0
-    gamma1: float | None = None
-    eps_g: float = 0.05
-    model: BenchParams | None = field(default=None, repr=False)
-    k_i: float = 0.0
-    u_i_max: float = 0.05
+    c1: float = quantity(50.0, unit="1/s", doc="error-system gain of e1", bounds=(0, None),
+                         strict="low")
+    c2: float = quantity(100.0, unit="1/s", doc="error-system gain of e2", bounds=(0, None),
+                         strict="low")
+    c3: float = quantity(100.0, unit="1/s", doc="error-system gain of e3", bounds=(0, None),
+                         strict="low")
+    gamma1: float | None = quantity(None, unit="1/s^2", doc="coupling e1 -> e2'; None gives "
+                                    "c1**2", bounds=(0, None), strict="low", optional=True)
+    eps_g: float = quantity(0.05, unit="-", doc="floor of g3 as a fraction of its "
+                            "balanced-pressure value", bounds=(0, 1), strict="low")
+    model: BenchParams | None = quantity(None, unit=None, doc="the controller's design "
+                                         "model; None gives design_params() of the paper bench",
+                                        optional=True, repr=False)
+    k_i: float = quantity(0.0, unit="1/(m s)", doc="integral gain at the valve input (0: no "
+                          "integral action)", bounds=(0, None))
+    u_i_max: float = quantity(0.05, unit="-", doc="clamp of the integral, fraction of rated "
+                              "input", bounds=(0, 1), strict="low")
 
     def __post_init__(self):
         if self.gamma1 is None:
-            _check_positive("DesiredCompensation", "c1", self.c1)
+            check_fields(self, names=("c1",))
             object.__setattr__(self, "gamma1", float(self.c1) ** 2)
-        for name in ("c1", "c2", "c3", "gamma1", "eps_g"):
-            _check_positive("DesiredCompensation", name, getattr(self, name))
-        if self.eps_g > 1.0:
-            raise ValueError(f"DesiredCompensation.eps_g must be <= 1, got {self.eps_g!r}")
-        check_integral("DesiredCompensation", self.k_i, self.u_i_max)
-        if self.model is None:
-            object.__setattr__(self, "model", design_params())
-        elif not isinstance(self.model, BenchParams):
-            raise ValueError(
-                f"DesiredCompensation.model must be a BenchParams or None, got {self.model!r}")
+        check_fields(self)
+        _init_model(self)
 
     def __repr__(self):
         extra = f", k_i={self.k_i!r}, u_i_max={self.u_i_max!r}" if self.k_i else ""

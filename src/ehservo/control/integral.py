@@ -22,9 +22,7 @@ import math
 
 from numba import njit
 
-from ..checks import check_finite
-
-__all__ = ["INTEGRAL_LAYOUT", "check_integral"]
+__all__ = ["INTEGRAL_LAYOUT"]
 
 #: layout of the loop's integral array: k_i [1/(m s)], u_i_max [-]
 INTEGRAL_LAYOUT = ("k_i", "u_i_max")
@@ -62,14 +60,3 @@ def integral_u(u_law, e, state, integ, dt):
         lim = integ[1]
         state[0] = min(max(u_i + du, -lim), lim)
     return u
-
-
-def check_integral(owner, k_i, u_i_max):
-    """Validate the integral options of ``owner`` (a class name): k_i finite and >= 0
-    [1/(m s)], u_i_max in (0, 1] [-]. Returns them as floats."""
-    k_i = check_finite(f"{owner}.k_i", k_i, minimum=0.0)
-    u_i_max = check_finite(f"{owner}.u_i_max", u_i_max, minimum=0.0)
-    if not 0.0 < u_i_max <= 1.0:
-        raise ValueError(f"{owner}.u_i_max must be in (0, 1] (fraction of rated input), "
-                         f"got {u_i_max!r}")
-    return float(k_i), float(u_i_max)

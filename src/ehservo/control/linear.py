@@ -40,8 +40,9 @@ from numba import njit
 
 from ehservo.plant import BenchParams, linearize
 
+from ..checks import check_fields
+from ..fields import quantity
 from .backstepping import design_params
-from .integral import check_integral
 from .registry import register_controller
 
 __all__ = [
@@ -113,66 +114,33 @@ def default_poles(lm, w_c=50.0, zeta=0.2):
     return np.array([-w_c, -zeta * w_h + 1j * wd, -zeta * w_h - 1j * wd])
 
 
-def _finite(name, value):
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ValueError(f"LinearStateFeedback.{name} must be a real number, got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"LinearStateFeedback.{name} must be finite, got {value!r}")
-
-
 @dataclass(frozen=True)
 class LinearStateFeedback:
     """Linear state feedback of eq. (22) (sign fixed); build it with :meth:`design`.
 
-    Attributes
-    ----------
-    K_y : float
-        Position gain [1/m], > 0.
-    K_v : float
-        Velocity gain [s/m].
-    K_a : float
-        Acceleration gain [s^2/m].
-    u_e : float
-        Equilibrium input [-], ``|u_e| <= 1``.
-    mode : str
-        ``"paper"`` (eq. (22)) or ``"tracking"`` (error feedback + feedforward).
-    a1 : float
-        The model's Brunovsky coefficient of y'' [1/s], used by the feedforward.
-    a2 : float
-        The model's Brunovsky coefficient of y' [1/s^2], used by the feedforward.
-    b0 : float
-        The model's input gain [m/s^3 per unit u], > 0, used by the feedforward.
-    k_i : float
-        Integral gain at the valve input [1/(m s)], >= 0; 0 (default): no integral action
-        (:mod:`ehservo.control.integral`).
-    u_i_max : float
-        Clamp of the integral [fraction of rated input], in (0, 1].
+    Each field declares its unit, range and meaning once (:func:`ehservo.fields.quantity`);
+    ``k_i`` = 0 (default) means no integral action (:mod:`ehservo.control.integral`).
     """
 
-    K_y: float
-    K_v: float
-    K_a: float
-    u_e: float = 0.0
-    mode: str = "paper"
-    a1: float = 0.0
-    a2: float = 0.0
-    b0: float = 1.0
-    k_i: float = 0.0
-    u_i_max: float = 0.05
+    K_y: float = quantity(unit="1/m", doc="position gain", bounds=(0, None), strict="low")
+    K_v: float = quantity(unit="s/m", doc="velocity gain")
+    K_a: float = quantity(unit="s^2/m", doc="acceleration gain")
+    u_e: float = quantity(0.0, unit="-", doc="equilibrium input", bounds=(-1, 1))
+    mode: str = quantity("paper", unit=None, doc="'paper' (eq. (22)) or 'tracking' (error "
+                         "feedback + feedforward)", choices=tuple(_MODES))
+    a1: float = quantity(0.0, unit="1/s", doc="the model's Brunovsky coefficient of y'', used "
+                         "by the feedforward")
+    a2: float = quantity(0.0, unit="1/s^2", doc="the model's Brunovsky coefficient of y', "
+                         "used by the feedforward")
+    b0: float = quantity(1.0, unit="m/s^3", doc="the model's input gain per unit u, used by "
+                         "the feedforward", bounds=(0, None), strict="low")
+    k_i: float = quantity(0.0, unit="1/(m s)", doc="integral gain at the valve input (0: no "
+                          "integral action)", bounds=(0, None))
+    u_i_max: float = quantity(0.05, unit="-", doc="clamp of the integral, fraction of rated "
+                              "input", bounds=(0, 1), strict="low")
 
     def __post_init__(self):
-        for name in ("K_y", "K_v", "K_a", "u_e", "a1", "a2", "b0"):
-            _finite(name, getattr(self, name))
-        if self.K_y <= 0:
-            raise ValueError(f"LinearStateFeedback.K_y must be > 0, got {self.K_y!r}")
-        if self.b0 <= 0:
-            raise ValueError(f"LinearStateFeedback.b0 must be > 0, got {self.b0!r}")
-        if abs(self.u_e) > 1:
-            raise ValueError(f"LinearStateFeedback.u_e must be in [-1, 1], got {self.u_e!r}")
-        if self.mode not in _MODES:
-            raise ValueError(
-                f"LinearStateFeedback.mode must be 'paper' or 'tracking', got {self.mode!r}")
-        check_integral("LinearStateFeedback", self.k_i, self.u_i_max)
+        check_fields(self)
 
     @classmethod
     def design(cls, model_params=None, y0=0.0, poles=None, char_poly=None, mode="paper",

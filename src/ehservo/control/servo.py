@@ -43,7 +43,7 @@ leakage) allows more; give ``K`` to override.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
@@ -51,7 +51,9 @@ from numba import njit
 
 from ehservo.plant import BenchParams, linearize
 
-from .backstepping import design_params
+from ..checks import check_fields
+from ..fields import quantity
+from .backstepping import _init_model
 from .registry import register_controller
 
 __all__ = ["SERVO_GAINS_LAYOUT", "Servo"]
@@ -94,54 +96,40 @@ def servo_u(yd, vd, ad, jd, y, gains):
     return min(max(u, -1.0), 1.0)
 
 
-def _positive(name, value, strict=True):
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ValueError(f"Servo.{name} must be a real number, got {value!r}")
-    if not math.isfinite(value) or (value <= 0 if strict else value < 0):
-        raise ValueError(f"Servo.{name} must be finite and {'>' if strict else '>='} 0, "
-                         f"got {value!r}")
-
-
 @dataclass(frozen=True)
 class Servo:
     """Proportional position loop plus velocity and acceleration feedforward (module
     docstring); position sensor only.
 
-    Parameters
-    ----------
-    K : float or None
-        Position-loop gain [1/s], > 0; None: ``a1 / 2`` of the design model (the rule).
-    K_vu : float or None
-        Velocity gain of the valve [m/s per unit u], > 0 (extending, for n >= 0); None:
-        ``b0 / a2`` of the model, or its ``velocity_capacity()[0]`` for a single rod.
-    T_ff : float or None
-        Acceleration-feedforward time [s], >= 0; None: ``a1 / a2 + 2 zeta_v / omega_v``.
-    u_e : float or None
-        Input at rest [-], |u_e| <= 1; None: the model's ``u_op``.
-    y0 : float
-        Linearisation point [m] of the defaults.
-    K_vu_ret : float or None
-        Velocity gain retracting (n < 0) [m/s per unit u], > 0; None: ``K_vu`` for a double
-        rod or when ``K_vu`` is given, the model's ``velocity_capacity()[1]`` for a single rod.
-    model : BenchParams or None
-        The design model; None gives :func:`ehservo.control.design_params`.
+    Each field declares its unit, range and meaning once (:func:`ehservo.fields.quantity`);
+    a gain left None is computed from the design model at ``y0``.
     """
 
-    K: float | None = None
-    K_vu: float | None = None
-    T_ff: float | None = None
-    u_e: float | None = None
-    y0: float = 0.0
-    K_vu_ret: float | None = None
-    model: BenchParams | None = field(default=None, repr=False)
+    K: float | None = quantity(None, unit="1/s", doc="position-loop gain; None: a1 / 2 of the "
+                               "design model (the rule)", bounds=(0, None), strict="low",
+                               optional=True)
+    K_vu: float | None = quantity(None, unit="m/s", doc="velocity gain of the valve per unit "
+                                  "u, extending (n >= 0); None: b0 / a2 of the model, or its "
+                                  "velocity_capacity()[0] for a single rod", bounds=(0, None),
+                                  strict="low", optional=True)
+    T_ff: float | None = quantity(None, unit="s", doc="acceleration-feedforward time; None: "
+                                  "a1 / a2 + 2 zeta_v / omega_v", bounds=(0, None),
+                                  optional=True)
+    u_e: float | None = quantity(None, unit="-", doc="input at rest; None: the model's u_op",
+                                 bounds=(-1, 1), optional=True)
+    y0: float = quantity(0.0, unit="m", doc="linearisation point of the defaults")
+    K_vu_ret: float | None = quantity(None, unit="m/s", doc="velocity gain retracting (n < 0) "
+                                      "per unit u; None: K_vu for a double rod or when K_vu "
+                                      "is given, the model's velocity_capacity()[1] for a "
+                                      "single rod", bounds=(0, None), strict="low",
+                                      optional=True)
+    model: BenchParams | None = quantity(None, unit=None, doc="the design model; None gives "
+                                         "design_params() of the paper bench", optional=True,
+                                         repr=False)
 
     def __post_init__(self):
-        if self.model is None:
-            object.__setattr__(self, "model", design_params())
-        elif not isinstance(self.model, BenchParams):
-            raise ValueError(f"Servo.model must be a BenchParams or None, got {self.model!r}")
-        _positive("|y0|", abs(self.y0) if isinstance(self.y0, (int, float)) else self.y0,
-                  strict=False)
+        _init_model(self)
+        check_fields(self)  # the values given (None: computed below)
         lm = linearize(self.model, y0=float(self.y0))
         mp = self.model
         defaults = {"K": 0.5 * lm.a1, "K_vu": lm.b0 / lm.a2,
@@ -155,12 +143,7 @@ class Servo:
         if self.K_vu_ret is None:
             single = mp.area_ratio != 1.0 and not user_kvu
             object.__setattr__(self, "K_vu_ret", float(k_ret) if single else self.K_vu)
-        _positive("K", self.K)
-        _positive("K_vu", self.K_vu)
-        _positive("K_vu_ret", self.K_vu_ret)
-        _positive("T_ff", self.T_ff, strict=False)
-        if not (isinstance(self.u_e, (int, float)) and abs(self.u_e) <= 1):
-            raise ValueError(f"Servo.u_e must be in [-1, 1], got {self.u_e!r}")
+        check_fields(self)  # the computed ones
 
     def gains_array(self):
         """``[K, K_vu, T_ff, u_e, K_vu_ret]`` as float64 (:data:`SERVO_GAINS_LAYOUT`)."""

@@ -47,6 +47,50 @@ def _check_finite_output(out: np.ndarray, name: str) -> None:
         )
 
 
+def check_scale_range(x: np.ndarray, name: str, *, what: str, x_max: float,
+                      spread_min: float) -> None:
+    """Refuse samples outside the range where a method stays exactly scale-equivariant.
+
+    The ARD and method ``"auto"`` square their innovations: beyond ``x_max`` the squares
+    overflow, and a variation (max - min, per channel) below ``spread_min`` makes them
+    subnormal.
+
+    Parameters
+    ----------
+    x : numpy.ndarray, shape (N,) or (N, channels)
+        The samples (signal unit U).
+    name : str
+        The argument named in the messages (``"x"``, ``"sample x_k"``).
+    what : str
+        The method named in the messages (``"the ARD"``).
+    x_max : float
+        Largest magnitude accepted [U].
+    spread_min : float
+        Smallest non-zero variation accepted [U].
+
+    Raises
+    ------
+    ValueError
+        Naming ``name``, the bound and the remedy (rescale the signal).
+    """
+    with np.errstate(invalid="ignore"):
+        big = float(np.max(np.abs(x))) if x.size else 0.0
+    if big > x_max:
+        raise ValueError(
+            f"{name}: |sample| up to {big:.3g} exceeds {x_max:g}, the largest magnitude "
+            f"{what} handles exactly (it squares its innovations); rescale the signal "
+            "(e.g. change its unit) and scale the estimates back")
+    if x.shape[0] > 1:
+        spread = np.atleast_1d(np.ptp(x, axis=0))
+        tiny = spread[(spread > 0.0) & (spread < spread_min)]
+        if tiny.size:
+            raise ValueError(
+                f"{name}: the signal varies by only {float(tiny.max()):.3g} (max - min), "
+                f"below {spread_min:g}, the smallest variation {what} handles exactly "
+                "(squared innovations would be subnormal floats); rescale the signal "
+                "(e.g. change its unit) and scale the estimates back")
+
+
 def check_signal(x, *, name: str = "x", min_samples: int = 1) -> np.ndarray:
     """Validate a signal of shape (N,) or (N, channels) and return it as float64.
 

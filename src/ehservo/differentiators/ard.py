@@ -76,6 +76,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ..checks import check_fields
+from ..fields import quantity
 from ._ard_kernels import (
     ARD_PARAM_NAMES,
     GAIN_STATE_INDICES,
@@ -90,7 +92,7 @@ from ._base import (
     Differentiator,
     DifferentiatorState,
     _check_finite_output,
-    check_positive,
+    check_scale_range,
     check_signal,
 )
 from .registry import register_method
@@ -102,98 +104,60 @@ __all__ = ["ARD", "ARDParams", "SPREAD_MIN", "X_MAX"]
 class ARDParams:
     """Parameters of the ARD. Times in s, rates in 1/s; the others are dimensionless.
 
-    Attributes
-    ----------
-    adaptation : {"adaptive", "paper"}
-        Law used (module docstring).
-    K0 : float
-        Linear convergence gain of s0 in eq. (2) [1/s], >= 0 (default 0: it adds noise
-        amplification and the sliding terms already converge).
-    K1 : float
-        Linear convergence gain of s1 in eq. (2) [1/s], >= 0 (default 0).
-    gamma : float
-        Slow adaptation rate of ln L [1/s].
-    rho : float
-        Target mean |sign(s0)| in (0, 1).
-    tau_m : float
-        Averaging time of sign(s0) [s].
-    gamma_up : float
-        Catch-up growth rate of ln L [1/s].
-    n_run : int
-        Run of equal signs that triggers the catch-up [samples].
-    T_f : float
-        Longest time scale allowed to the differentiator [s] (floor L >= sigma / T_f^3).
-    tau_sigma : float
-        Averaging time of the innovation power [s].
-    warmup_factor : float
-        Start-up multiplier of gamma [-], >= 1 (decays from ``warmup_factor`` to 1).
-    T_w : float
-        Time constant of the start-up multiplier's decay [s].
-    L_min : float
-        Optional lower bound on L [U/s^3] (signal unit U; 0 = none).
-    L_max : float
-        Optional upper bound on L [U/s^3] (0 = none).
-    lambda0_init : float
-        Paper mode only: initial gain lambda_0(0) of eq. (5) [U^(1/3)/s].
-    lambda1_init : float
-        Paper mode only: initial gain lambda_1(0) of eq. (5) [U^(1/2)/s^(3/2)].
-    lambda2_init : float
-        Paper mode only: initial gain lambda_2(0) of eq. (5) [U/s^3].
-    rates : tuple of 3 floats
-        Paper mode only: adaptation rates of eq. (5) (1, 1, 1 as printed).
-    reference_dt : float
-        Sampling period [s] the time constants are given for; for a coarser dt they are
-        stretched by dt / reference_dt (see :meth:`to_array`).
-    jump_sigmas : float
-        Catch-up re-initialisation threshold, in innovation RMS (0 disables it).
+    Each field declares its unit, range and meaning once (:func:`ehservo.fields.quantity`);
+    ``U`` is the signal's unit. ``K0`` and ``K1`` default to 0: a linear term adds noise
+    amplification and the sliding terms already converge.
     """
 
-    adaptation: str = "adaptive"
-    K0: float = 0.0
-    K1: float = 0.0
-    gamma: float = 30.0
-    rho: float = 0.3
-    tau_m: float = 0.03
-    gamma_up: float = 50.0
-    n_run: int = 8
-    T_f: float = 0.03
-    tau_sigma: float = 0.5
-    warmup_factor: float = 10.0
-    T_w: float = 0.3
-    L_min: float = 0.0
-    L_max: float = 0.0
-    lambda0_init: float = 2.0
-    lambda1_init: float = 1.5
-    lambda2_init: float = 1.1
-    rates: tuple = (1.0, 1.0, 1.0)
-    reference_dt: float = 1e-3
-    jump_sigmas: float = 3.0
+    adaptation: str = quantity("adaptive", unit=None, doc="adaptation law (module docstring)",
+                               choices=("adaptive", "paper"))
+    K0: float = quantity(0.0, unit="1/s", doc="linear convergence gain of s0 in eq. (2)",
+                         bounds=(0, None))
+    K1: float = quantity(0.0, unit="1/s", doc="linear convergence gain of s1 in eq. (2)",
+                         bounds=(0, None))
+    gamma: float = quantity(30.0, unit="1/s", doc="slow adaptation rate of ln L",
+                            bounds=(0, None), strict="low")
+    rho: float = quantity(0.3, unit="-", doc="target mean |sign(s0)|", bounds=(0, 1),
+                          strict="both")
+    tau_m: float = quantity(0.03, unit="s", doc="averaging time of sign(s0)",
+                            bounds=(0, None), strict="low")
+    gamma_up: float = quantity(50.0, unit="1/s", doc="catch-up growth rate of ln L",
+                               bounds=(0, None), strict="low")
+    n_run: int = quantity(8, unit="samples", doc="run of equal signs that triggers the "
+                          "catch-up", bounds=(2, None), integer=True)
+    T_f: float = quantity(0.03, unit="s", doc="longest time scale allowed to the "
+                          "differentiator (floor L >= sigma / T_f^3)", bounds=(0, None),
+                          strict="low")
+    tau_sigma: float = quantity(0.5, unit="s", doc="averaging time of the innovation power",
+                                bounds=(0, None), strict="low")
+    warmup_factor: float = quantity(10.0, unit="-", doc="start-up multiplier of gamma "
+                                    "(decays from warmup_factor to 1)", bounds=(1, None))
+    T_w: float = quantity(0.3, unit="s", doc="time constant of the start-up multiplier's "
+                          "decay", bounds=(0, None), strict="low")
+    L_min: float = quantity(0.0, unit="U/s^3", doc="optional lower bound on L (0 = none)",
+                            bounds=(0, None))
+    L_max: float = quantity(0.0, unit="U/s^3", doc="optional upper bound on L (0 = none)",
+                            bounds=(0, None))
+    lambda0_init: float = quantity(2.0, unit="U^(1/3)/s", doc="paper mode only: initial gain "
+                                   "lambda_0(0) of eq. (5)", bounds=(0, None))
+    lambda1_init: float = quantity(1.5, unit="U^(1/2)/s^(3/2)", doc="paper mode only: initial "
+                                   "gain lambda_1(0) of eq. (5)", bounds=(0, None))
+    lambda2_init: float = quantity(1.1, unit="U/s^3", doc="paper mode only: initial gain "
+                                   "lambda_2(0) of eq. (5)", bounds=(0, None))
+    rates: tuple = quantity((1.0, 1.0, 1.0), unit="-", doc="paper mode only: the 3 adaptation "
+                            "rates of eq. (5) (1, 1, 1 as printed)", bounds=(0, None))
+    reference_dt: float = quantity(1e-3, unit="s", doc="sampling period the time constants "
+                                   "are given for; a coarser dt stretches them by dt / "
+                                   "reference_dt (to_array)", bounds=(0, None), strict="low")
+    jump_sigmas: float = quantity(3.0, unit="-", doc="catch-up re-initialisation threshold, "
+                                  "in innovation RMS (0 disables it)", bounds=(0, None))
 
     def __post_init__(self):
-        if self.adaptation not in ("adaptive", "paper"):
-            raise ValueError(
-                f"adaptation must be 'adaptive' or 'paper', got {self.adaptation!r}"
-            )
-        for name in ("K0", "K1", "L_min", "L_max", "lambda0_init", "lambda1_init",
-                     "lambda2_init", "jump_sigmas"):
-            check_positive(name, getattr(self, name), allow_zero=True)
-        for name in ("gamma", "tau_m", "gamma_up", "T_f", "tau_sigma", "T_w", "reference_dt"):
-            check_positive(name, getattr(self, name))
-        if not (isinstance(self.rho, (int, float)) and 0.0 < self.rho < 1.0):
-            raise ValueError(f"rho must be in (0, 1), got {self.rho!r}")
-        if not (isinstance(self.warmup_factor, (int, float))
-                and math.isfinite(self.warmup_factor) and self.warmup_factor >= 1.0):
-            raise ValueError(f"warmup_factor must be >= 1, got {self.warmup_factor!r}")
-        if (isinstance(self.n_run, bool) or not isinstance(self.n_run, (int, float))
-                or not math.isfinite(self.n_run) or int(self.n_run) != self.n_run
-                or self.n_run < 2):
-            raise ValueError(f"n_run must be an integer >= 2, got {self.n_run!r}")
+        if not isinstance(self.rates, tuple | list) or len(self.rates) != 3:
+            raise ValueError(f"ARDParams.rates must have 3 entries, got {self.rates!r}")
+        check_fields(self)
         if self.L_max and self.L_min > self.L_max:
-            raise ValueError(f"L_min ({self.L_min}) exceeds L_max ({self.L_max})")
-        if len(self.rates) != 3:
-            raise ValueError(f"rates must have 3 entries, got {self.rates!r}")
-        for i, r in enumerate(self.rates):
-            check_positive(f"rates[{i}]", r, allow_zero=True)
+            raise ValueError(f"ARDParams.L_min ({self.L_min}) exceeds L_max ({self.L_max})")
 
     def to_array(self, dt: float) -> np.ndarray:
         """Flat float64 parameter vector for the kernels, layout ``ARD_PARAM_NAMES``.
@@ -300,24 +264,7 @@ class ARD(Differentiator):
         self._params = base.to_array(self.dt)
 
     def _check_range(self, x: np.ndarray, name: str) -> None:
-        """Refuse samples outside the range where the ARD is exactly scale-equivariant."""
-        with np.errstate(invalid="ignore"):
-            big = float(np.max(np.abs(x))) if x.size else 0.0
-        if big > X_MAX:
-            raise ValueError(
-                f"{name}: |sample| up to {big:.3g} exceeds {X_MAX:g}, the largest magnitude "
-                "the ARD handles exactly (it squares its innovations); rescale the signal "
-                "(e.g. change its unit) and scale the estimates back")
-        if x.shape[0] > 1:
-            spread = np.ptp(x, axis=0)
-            tiny = spread[(spread > 0.0) & (spread < SPREAD_MIN)] if x.ndim > 1 else (
-                spread if 0.0 < spread < SPREAD_MIN else np.array([]))
-            if np.size(tiny):
-                raise ValueError(
-                    f"{name}: the signal varies by only {float(np.max(tiny)):.3g} (max - min), "
-                    f"below {SPREAD_MIN:g}, the smallest variation the ARD handles exactly "
-                    "(squared innovations would be subnormal floats); rescale the signal "
-                    "(e.g. change its unit) and scale the estimates back")
+        check_scale_range(x, name, what="the ARD", x_max=X_MAX, spread_min=SPREAD_MIN)
 
     def step(self, x_k: float) -> np.ndarray:
         """Process one sample (see :meth:`Differentiator.step`); ``|x_k|`` must not exceed

@@ -117,8 +117,15 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ..checks import check_fields
+from ..fields import quantity
 from ._auto_bank import _MAX_START, _tables  # noqa: F401 (_MAX_START: the table length)
-from ._base import Differentiator, _check_finite_output, check_positive, check_signal
+from ._base import (
+    Differentiator,
+    _check_finite_output,
+    check_scale_range,
+    check_signal,
+)
 from ._kalman_kernels import (
     P_HEAD,
     S_BEST,
@@ -137,61 +144,44 @@ __all__ = ["AutoKalman", "AutoKalmanParams"]
 class AutoKalmanParams:
     """Settings of :class:`AutoKalman`; times in s, frequencies in Hz, others dimensionless.
 
-    Attributes
-    ----------
-    bandwidth_min : float
-        Lowest filter bandwidth of the bank, rho^(1/(2n)) / (2 pi dt) [Hz].
-    bandwidth_max : float
-        Highest filter bandwidth of the bank [Hz]; also capped at 0.1 / dt.
-    per_decade : float
-        Filters per decade of q (process-noise level), each order.
-    orders : tuple of int
-        Model orders (numbers of states) of the bank.
-    tau_ll : float
-        Likelihood window (time constant of the exponential mean) [s].
-    tau_r : float
-        Time constant of the noise-variance estimate [s].
-    guard_sigmas : float
-        Outlier threshold, in innovation standard deviations.
-    guard_run : int
-        Longest run of samples a filter may reject [samples].
-    warmup : float
-        Time without the outlier guard at the start [s].
-    reset_gap : float
-        Score gap (per-sample mean log-likelihood, dimensionless) beyond which a trailing
-        filter takes the best filter's state.
-    reset_to : float
-        Score gap a re-initialised filter is given.
-    blend : float
-        Output weights exp(blend (score_i - best) / (2 (1 - lambda))); 1 = the posterior,
-        0 = selection of the best filter.
+    Each field declares its unit, range and meaning once (:func:`ehservo.fields.quantity`).
     """
 
-    bandwidth_min: float = 0.2
-    bandwidth_max: float = 60.0
-    per_decade: float = 1.0
-    orders: tuple = (4, 5)
-    tau_ll: float = 1.0
-    tau_r: float = 0.2
-    guard_sigmas: float = 5.0
-    guard_run: int = 3
-    warmup: float = 0.05
-    reset_gap: float = 0.3
-    reset_to: float = 0.1
-    blend: float = 1.0
+    bandwidth_min: float = quantity(0.2, unit="Hz", doc="lowest filter bandwidth of the bank, "
+                                    "rho^(1/(2n)) / (2 pi dt)", bounds=(0, None), strict="low")
+    bandwidth_max: float = quantity(60.0, unit="Hz", doc="highest filter bandwidth of the "
+                                    "bank; also capped at 0.1 / dt", bounds=(0, None),
+                                    strict="low")
+    per_decade: float = quantity(1.0, unit="-", doc="filters per decade of q (process-noise "
+                                 "level), each order", bounds=(0, None), strict="low")
+    orders: tuple = quantity((4, 5), unit="-", doc="model orders (numbers of states) of the "
+                             "bank: (4,), (5,) or (4, 5)", integer=True)
+    tau_ll: float = quantity(1.0, unit="s", doc="likelihood window (time constant of the "
+                             "exponential mean)", bounds=(0, None), strict="low")
+    tau_r: float = quantity(0.2, unit="s", doc="time constant of the noise-variance estimate",
+                            bounds=(0, None), strict="low")
+    guard_sigmas: float = quantity(5.0, unit="-", doc="outlier threshold, in innovation "
+                                   "standard deviations", bounds=(0, None), strict="low")
+    guard_run: int = quantity(3, unit="samples", doc="longest run of samples a filter may "
+                              "reject", bounds=(0, None), integer=True)
+    warmup: float = quantity(0.05, unit="s", doc="time without the outlier guard at the start",
+                             bounds=(0, None), strict="low")
+    reset_gap: float = quantity(0.3, unit="-", doc="score gap (per-sample mean "
+                                "log-likelihood) beyond which a trailing filter takes the "
+                                "best filter's state (0 = never)", bounds=(0, None))
+    reset_to: float = quantity(0.1, unit="-", doc="score gap a re-initialised filter is given")
+    blend: float = quantity(1.0, unit="-", doc="output weights exp(blend (score_i - best) / "
+                            "(2 (1 - lambda))); 1 = the posterior, 0 = selection of the best "
+                            "filter", bounds=(0, None))
 
     def __post_init__(self):
-        for name in ("bandwidth_min", "bandwidth_max", "per_decade", "tau_ll", "tau_r",
-                     "guard_sigmas", "warmup"):
-            check_positive(name, getattr(self, name))
+        check_fields(self)
         if self.bandwidth_min >= self.bandwidth_max:
             raise ValueError(f"bandwidth_min ({self.bandwidth_min} Hz) must be below "
                              f"bandwidth_max ({self.bandwidth_max} Hz)")
         if tuple(sorted(set(self.orders))) != tuple(self.orders) or not set(
                 self.orders) <= {4, 5} or not self.orders:
             raise ValueError(f"orders must be (4,), (5,) or (4, 5), got {self.orders!r}")
-        if int(self.guard_run) != self.guard_run or self.guard_run < 0:
-            raise ValueError(f"guard_run must be an integer >= 0, got {self.guard_run!r}")
 
 
 @register_method("auto", max_order=2, loop_kind=auto_step, options=tuple(
@@ -272,21 +262,7 @@ class AutoKalman(Differentiator):
         return () if self.members is None else (("members", self.members),)
 
     def _check_range(self, x: np.ndarray, name: str) -> None:
-        """Refuse samples outside the range where the bank stays scale-equivariant (the
-        same bounds as the ARD's: it squares innovations and third differences)."""
-        big = float(np.max(np.abs(x))) if x.size else 0.0
-        if big > X_MAX:
-            raise ValueError(f"{name}: |sample| up to {big:.3g} exceeds {X_MAX:g}, the largest "
-                             "magnitude method 'auto' handles exactly (it squares its "
-                             "innovations); rescale the signal (e.g. change its unit)")
-        if x.shape[0] > 1:
-            spread = np.atleast_1d(np.ptp(x, axis=0))
-            tiny = spread[(spread > 0.0) & (spread < SPREAD_MIN)]
-            if tiny.size:
-                raise ValueError(f"{name}: the signal varies by only {float(tiny.max()):.3g} "
-                                 f"(max - min), below {SPREAD_MIN:g}, the smallest variation "
-                                 "method 'auto' handles exactly; rescale the signal (e.g. "
-                                 "change its unit)")
+        check_scale_range(x, name, what="method 'auto'", x_max=X_MAX, spread_min=SPREAD_MIN)
 
     def step(self, x_k: float) -> np.ndarray:
         """Process one sample (see :meth:`Differentiator.step`); ``|x_k|`` must not exceed

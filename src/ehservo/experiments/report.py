@@ -6,7 +6,7 @@ import math
 from dataclasses import asdict
 from pathlib import Path
 
-from ..fields import settings_fields
+from ..fields import describe, settings_fields
 from ..io.writers import dumps_strict
 from ..plant import BenchParams
 
@@ -28,7 +28,7 @@ COMPARISONS = (
 
 def param_sources(cls=BenchParams) -> dict:
     """Field name -> its declared description and unit (:func:`ehservo.fields.quantity`)."""
-    return {info.name: f"[{info.unit}] {info.doc}" for info in settings_fields(cls)}
+    return {info.name: describe(info, bounds=False) for info in settings_fields(cls)}
 
 
 def _clean(v):

@@ -7,33 +7,19 @@ import math
 from dataclasses import fields
 
 from ..differentiators import ARD, ARDParams
-from ._common import CField
+from ._common import CField, field_comment
 from ._diff_base import assemble
 
 __all__ = ["ard_module"]
 
+#: ARDParams field -> its C kind (the layout the template below reads); the comments come from
+#: the fields' declarations (:func:`ehservo.fields.quantity`)
 _ARD_FIELDS = {
-    # name: (kind, comment)
-    "adaptation": ("int", "adaptation law: 0 adaptive (default), 1 eqs. (2)-(5) as printed"),
-    "K0": ("real", "linear gain K0 of eq. (2) [1/s], >= 0"),
-    "K1": ("real", "linear gain K1 of eq. (2) [1/s], >= 0"),
-    "gamma": ("real", "slow adaptation rate of ln L [1/s], > 0"),
-    "rho": ("real", "target mean |sign(s0)|, in (0, 1)"),
-    "tau_m": ("real", "averaging time of sign(s0) [s], > 0"),
-    "gamma_up": ("real", "catch-up growth rate of ln L [1/s], > 0"),
-    "n_run": ("real", "run of equal signs triggering the catch-up [samples], integer >= 2"),
-    "T_f": ("real", "longest time scale of the differentiator [s], > 0"),
-    "tau_sigma": ("real", "averaging time of the innovation power [s], > 0"),
-    "warmup_factor": ("real", "start-up multiplier of gamma, >= 1"),
-    "T_w": ("real", "time constant of the warm-up decay [s], > 0"),
-    "L_min": ("real", "lower bound on L [U/s^3], 0 = none"),
-    "L_max": ("real", "upper bound on L [U/s^3], 0 = none"),
-    "lambda0_init": ("real", "paper law: lambda_0(0) [U^(1/3)/s]"),
-    "lambda1_init": ("real", "paper law: lambda_1(0) [U^(1/2)/s]"),
-    "lambda2_init": ("real", "paper law: lambda_2(0) [U/s^3]"),
-    "rates": ("real[3]", "paper law: adaptation rates of eq. (5), >= 0"),
-    "reference_dt": ("real", "period the time constants are given for [s], > 0"),
-    "jump_sigmas": ("real", "catch-up re-initialisation threshold [innovation RMS], >= 0"),
+    "adaptation": "int", "K0": "real", "K1": "real", "gamma": "real", "rho": "real",
+    "tau_m": "real", "gamma_up": "real", "n_run": "real", "T_f": "real", "tau_sigma": "real",
+    "warmup_factor": "real", "T_w": "real", "L_min": "real", "L_max": "real",
+    "lambda0_init": "real", "lambda1_init": "real", "lambda2_init": "real",
+    "rates": "real[3]", "reference_dt": "real", "jump_sigmas": "real",
 }
 
 _ARD_CHECKS = r"""    ehservo_ard_real k;
@@ -315,10 +301,11 @@ def ard_module(d: ARD, precision, meta):
     pr = d.params
     params = [CField("dt", d.dt, "sampling period [s], > 0")]
     for n in names:
-        kind, comment = _ARD_FIELDS[n]
+        kind, comment = _ARD_FIELDS[n], field_comment(ARDParams, n)
         val = getattr(pr, n)
         if n == "adaptation":
             val = {"adaptive": 0, "paper": 1}[val]
+            comment = "adaptation law: 0 adaptive (default), 1 eqs. (2)-(5) as printed"
         elif kind.startswith("real["):
             val = tuple(float(x) for x in val)
         params.append(CField(n, val, comment, kind))

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..differentiators.auto import AutoKalman
 from ..differentiators.kalman import diffuse_gains, steady_state
-from ._common import CField, literal
+from ._common import CField, literal, setting
 from ._const import const_array, table_layout
 from ._diff_base import assemble
 
@@ -337,19 +337,10 @@ void NAME_step(NAME_state *s, NAME_real y, NAME_real out[NOUT])
 }"""
 
 
-_SETTINGS = {
-    # AutoKalmanParams field: (kind, comment)
-    "tau_ll": ("real", "likelihood window (exponential mean) [s], > dt"),
-    "tau_r": ("real", "time constant of the noise-variance estimate [s], > dt"),
-    "guard_sigmas": ("real", "outlier threshold [innovation standard deviations], > 0"),
-    "guard_run": ("int", "longest run of samples a filter may reject [samples], >= 0"),
-    "warmup": ("real", "time without scores and outlier guard at the start [s], > 0"),
-    "reset_gap": ("real", "score gap beyond which a trailing filter takes the best one's "
-                  "state (0 = never), >= 0"),
-    "reset_to": ("real", "score gap a re-initialised filter is given"),
-    "blend": ("real", "output weights exp(blend (score_i - best) / (2 (1 - lambda))); 0 = "
-              "the best filter alone, >= 0"),
-}
+#: AutoKalmanParams field -> its C kind; the comments come from the fields' declarations
+#: (:func:`ehservo.fields.quantity`)
+_SETTINGS = {"tau_ll": "real", "tau_r": "real", "guard_sigmas": "real", "guard_run": "int",
+             "warmup": "real", "reset_gap": "real", "reset_to": "real", "blend": "real"}
 
 
 def auto_module(d: AutoKalman, precision, meta):
@@ -359,8 +350,8 @@ def auto_module(d: AutoKalman, precision, meta):
     m, nt = m4 + m5, t["T4"].shape[0]
     st = "ehservo_auto"
     params = [CField("dt", d.dt, "sampling period [s] the bank below was computed for, > 0")]
-    for name, (kind, comment) in _SETTINGS.items():
-        params.append(CField(name, getattr(d.params, name), comment, kind))
+    for name, kind in _SETTINGS.items():
+        params.append(setting(d.params, name, kind))
     # the bank: const tables (flash on a microcontroller) that step() reads in place
     tables = [
         ("bank_K4", t["K4"].ravel(), f"steady gains of the {m4} order-4 filters, row-major "

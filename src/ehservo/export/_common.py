@@ -13,8 +13,11 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..fields import describe, field_info
+
 __all__ = ["CField", "CModule", "banner", "comment_text", "literal", "precision_prelude",
-           "struct_fields", "initialiser", "makefile", "write_module", "PRECISIONS",
+           "struct_fields", "field_comment", "setting", "initialiser", "makefile",
+           "write_module", "PRECISIONS",
            "EXIT_BAD_INPUT", "EXIT_DIVERGED", "FLOAT_MAX", "FLOAT_MIN", "X_MAX_FLOAT",
            "input_bound", "main_source"]
 
@@ -167,6 +170,18 @@ class CField:
     value: object
     comment: str
     kind: str = "real"
+
+
+def field_comment(cls, name: str) -> str:
+    """The generated comment of settings field ``name`` of ``cls``: its declared description,
+    unit and range (:func:`ehservo.fields.describe`), the one source the docs read too."""
+    return describe(field_info(cls, name))
+
+
+def setting(obj, name: str, kind: str = "real") -> CField:
+    """The struct member of settings field ``name`` of ``obj``, commented from its
+    declaration (:func:`field_comment`)."""
+    return CField(name, getattr(obj, name), field_comment(type(obj), name), kind)
 
 
 def struct_fields(fields: list[CField], real: str, indent: str = "    ") -> str:

@@ -22,14 +22,17 @@ from ..control import (
     LinearStateFeedback,
     Servo,
 )
+from ..fields import field_info
 from ..plant import BenchParams
 from ._common import (
     CField,
     CModule,
     banner,
+    field_comment,
     initialiser,
     main_source,
     precision_prelude,
+    setting,
     struct_fields,
 )
 
@@ -42,28 +45,11 @@ _INPUT_DOC = ("y_d [m], v_d [m/s], a_d [m/s^2], j_d = a_d' [m/s^3]: the referenc
               "differentiator's\nestimates; p1, p2, pP, pT [Pa, absolute]: the measured "
               "chamber, supply and tank\npressures")
 
-#: BenchParams fields the backstepping law's design model uses (f3, g3, volumes, friction)
-_MODEL_FIELDS = {
-    "M": "moving mass [kg], > 0",
-    "S": "annular piston area [m^2], > 0",
-    "l": "stroke [m], > 0",
-    "beta": "effective bulk modulus [Pa], > 0",
-    "V_D": "dead volume per chamber [m^3], > 0",
-    "R": "flow coefficient per valve [m^3 s^-1 Pa^-1/2], > 0",
-    "n_valves": "valves in parallel [-], > 0",
-    "C_leak": "leakage 1 -> 2 [m^3 s^-1 Pa^-1], >= 0",
-    "F_C": "Coulomb friction [N], >= 0",
-    "F_S": "static friction [N], >= 0",
-    "v_s": "Stribeck velocity [m/s], > 0",
-    "v_tanh": "tanh smoothing velocity of the dry friction [m/s], > 0",
-    "b": "viscous friction [N s/m], >= 0",
-    "pP": "the model's supply pressure, absolute [Pa] (centre leakage), > 0",
-    "pT": "the model's tank pressure, absolute [Pa] (centre leakage), > 0",
-    "K_c0": "valve-centre leakage per valve [m^3 s^-1 Pa^-1], >= 0",
-    "area_ratio": "chamber 2's area over chamber 1's, A2 / A1 [-] (1: double rod), > 0",
-}
-_POSITIVE = ("M", "S", "l", "beta", "V_D", "R", "n_valves", "v_s", "v_tanh", "pP", "pT",
-             "area_ratio")
+#: BenchParams fields the backstepping law's design model uses (f3, g3, volumes, friction);
+#: their comments and which must be > 0 come from the fields' declarations
+_MODEL_FIELDS = ("M", "S", "l", "beta", "V_D", "R", "n_valves", "C_leak", "F_C", "F_S", "v_s",
+                 "v_tanh", "b", "pP", "pT", "K_c0", "area_ratio")
+_POSITIVE = tuple(n for n in _MODEL_FIELDS if field_info(BenchParams, n).strict == "low")
 
 
 def _signature(st, T):
@@ -197,7 +183,8 @@ def _model_fields(model: BenchParams):
         raise NotImplementedError(
             f"BenchParams has no field(s) {missing}: the C template of the design model "
             "must be updated")
-    return [CField(n, float(getattr(model, n)), c) for n, c in _MODEL_FIELDS.items()]
+    return [CField(n, float(getattr(model, n)), field_comment(BenchParams, n))
+            for n in _MODEL_FIELDS]
 
 
 def _model_checks(gains):
@@ -325,10 +312,7 @@ _BS_BODY = r"""    const R c1 = p->c1;
 
 
 def _backstepping(law: Backstepping, precision, meta):
-    params = [CField("c1", law.c1, "error-system gain c1 of eq. (18) [1/s], > 0"),
-              CField("c2", law.c2, "error-system gain c2 [1/s], > 0"),
-              CField("c3", law.c3, "error-system gain c3 [1/s], > 0"),
-              CField("eps_g", law.eps_g, "floor of g3, fraction of its balanced value, (0, 1]"),
+    params = [*(setting(law, n) for n in ("c1", "c2", "c3", "eps_g")),
               *_model_fields(law.model)]
     notes = _unused_note(law.model)
     checks = _model_checks(("c1", "c2", "c3", "eps_g"))
@@ -352,15 +336,10 @@ def _wrap(text, indent, width=86):
 
 def _linear(law: LinearStateFeedback, precision, meta):
     mode = {"paper": 0, "tracking": 1}[law.mode]
-    params = [CField("u_e", law.u_e, "equilibrium input [-], |u_e| <= 1"),
-              CField("K_y", law.K_y, "position gain [1/m], > 0"),
-              CField("K_v", law.K_v, "velocity gain [s/m]"),
-              CField("K_a", law.K_a, "acceleration gain [s^2/m]"),
+    params = [*(setting(law, n) for n in ("u_e", "K_y", "K_v", "K_a")),
               CField("mode", mode, "0: eq. (22) (sign fixed), 1: error feedback + feedforward",
                      "int"),
-              CField("a1", law.a1, "model coefficient a1 [1/s] (feedforward, mode 1)"),
-              CField("a2", law.a2, "model coefficient a2 [1/s^2] (feedforward, mode 1)"),
-              CField("b0", law.b0, "model coefficient b0 [m/s^3] (feedforward), > 0")]
+              *(setting(law, n) for n in ("a1", "a2", "b0"))]
     checks = """#define EHS_FINITE(f) \\
     if (!isfinite(p->f)) { \\
         return #f " must be finite"; \\
@@ -441,11 +420,7 @@ static R hydraulic_stiffness(const P *p, R y)
 
 
 def _desired_compensation(law: DesiredCompensation, precision, meta):
-    params = [CField("c1", law.c1, "error-system gain of e1 [1/s], > 0"),
-              CField("c2", law.c2, "error-system gain of e2 [1/s], > 0"),
-              CField("c3", law.c3, "error-system gain of e3 [1/s], > 0"),
-              CField("gamma1", law.gamma1, "coupling e1 -> e2' [1/s^2], > 0"),
-              CField("eps_g", law.eps_g, "floor of g3, fraction of its balanced value, (0, 1]"),
+    params = [*(setting(law, n) for n in ("c1", "c2", "c3", "gamma1", "eps_g")),
               *_model_fields(law.model)]
     st = "ehservo_desired_compensation"
     helpers = (f"\ntypedef {st}_params P;\ntypedef {st}_real R;\n" + _BS_HELPERS + _DC_HELPER)
@@ -459,12 +434,7 @@ def _desired_compensation(law: DesiredCompensation, precision, meta):
 
 
 def _servo(law: Servo, precision, meta):
-    params = [CField("K", law.K, "position-loop gain [1/s], > 0"),
-              CField("K_vu", law.K_vu, "valve velocity gain [m/s per unit u], > 0"),
-              CField("T_ff", law.T_ff, "acceleration-feedforward time [s], >= 0"),
-              CField("u_e", law.u_e, "input at rest [-], |u_e| <= 1"),
-              CField("K_vu_ret", law.K_vu_ret,
-                     "valve velocity gain retracting (n < 0) [m/s per unit u], > 0")]
+    params = [setting(law, n) for n in ("K", "K_vu", "T_ff", "u_e", "K_vu_ret")]
     checks = """    if (!(isfinite(p->K) && p->K > RL(0.0))) {
         return "K must be finite and > 0";
     }

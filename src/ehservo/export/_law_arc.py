@@ -15,9 +15,11 @@ from ._common import (
     CField,
     CModule,
     banner,
+    field_comment,
     initialiser,
     main_source,
     precision_prelude,
+    setting,
     struct_fields,
 )
 from ._law import (
@@ -116,14 +118,10 @@ def adaptive_robust_module(law: AdaptiveRobust, precision: str, meta: dict) -> C
 
     g = dict(zip(ARC_GAINS_LAYOUT, law.gains_array().tolist(), strict=True))
     th0 = law.initial_state()
-    params = [CField("c1", g["c1"], "error-system gain of e1 [1/s], > 0"),
-              CField("c2", g["c2"], "error-system gain of e2 [1/s], > 0"),
-              CField("c3", g["c3"], "error-system gain of e3 [1/s], > 0"),
-              CField("gamma1", g["gamma1"], "coupling e1 -> e2' [1/s^2], > 0"),
-              CField("eps_g", g["eps_g"], "floor of g3, fraction of its balanced value, (0, 1]"),
-              CField("dt", law.dt, "control period [s], > 0"),
-              CField("gamma_R", g["gamma_R"], "adaptation rate of theta_1 (R_scale), >= 0"),
-              CField("gamma_d", g["gamma_d"], "adaptation rate of theta_2 (offset), >= 0"),
+    params = [*(CField(n, g[n], field_comment(AdaptiveRobust, n))
+                for n in ("c1", "c2", "c3", "gamma1", "eps_g")),
+              setting(law, "dt"),
+              *(CField(n, g[n], field_comment(AdaptiveRobust, n)) for n in ("gamma_R", "gamma_d")),
               CField("R_min", g["R_min"], "lower bound of theta_1 = R_scale [-]"),
               CField("R_max", g["R_max"], "upper bound of theta_1 [-]"),
               CField("d_min", g["d_min"], "lower bound of theta_2 [fraction of rated input]"),

@@ -14,29 +14,23 @@ from __future__ import annotations
 from dataclasses import fields
 
 from ..checks import MAX_SUBSTEPS
+from ..fields import settings_fields
 from ..plant import BenchParams
-from ._common import CField, CModule, banner, initialiser, struct_fields
+from ._common import CModule, banner, initialiser, setting, struct_fields
 
 __all__ = ["PLANT_UNITS", "plant_module"]
 
-#: BenchParams field -> (unit for the FMU, comment); a field missing here stops the export
-PLANT_UNITS = {
-    "M": ("kg", "moving mass"), "S": ("m^2", "annular piston area"), "l": ("m", "stroke"),
-    "beta": ("Pa", "effective bulk modulus"), "V_D": ("m^3", "dead volume per chamber"),
-    "R": ("m^3 s^-1 Pa^-1/2", "valve flow gain, per valve"),
-    "n_valves": ("", "identical valves in parallel"), "pP": ("Pa", "supply, absolute"),
-    "pT": ("Pa", "tank, absolute"), "p_min": ("Pa", "cavitation floor, absolute"),
-    "p_reg": ("Pa", "sqrt regularisation"), "C_leak": ("m^3 s^-1 Pa^-1", "leakage 1 -> 2"),
-    "F_C": ("N", "Coulomb friction"), "F_S": ("N", "static friction"),
-    "v_s": ("m/s", "Stribeck velocity"), "v_tanh": ("m/s", "tanh smoothing velocity"),
-    "b": ("N s/m", "viscous friction"), "g_y": ("m/s^2", "gravity along +y"),
-    "omega_v": ("rad/s", "spool natural frequency"), "zeta_v": ("", "spool damping ratio"),
-    "rate_v": ("1/s", "spool rate limit"), "k_stop": ("N/m", "end-stop stiffness"),
-    "c_stop": ("N s/m", "end-stop damping"), "null_bias": ("", "valve null bias"),
-    "hysteresis": ("", "input play, full width"),
-    "K_c0": ("m^3 s^-1 Pa^-1", "valve-centre leakage per land"),
-    "area_ratio": ("", "chamber-2 area over chamber-1 area (1: double rod)"),
-}
+#: the BenchParams fields the C template below implements (a new field needs the template
+#: updated first)
+_TEMPLATE_FIELDS = (
+    "M", "S", "l", "beta", "V_D", "R", "n_valves", "pP", "pT", "p_min", "p_reg", "C_leak",
+    "F_C", "F_S", "v_s", "v_tanh", "b", "g_y", "omega_v", "zeta_v", "rate_v", "k_stop",
+    "c_stop", "null_bias", "hysteresis", "K_c0", "area_ratio",
+)
+#: field -> (unit, description) for the FMU's variables, from the fields' declarations
+#: (:func:`ehservo.fields.quantity`; a dimensionless unit is ``""`` there)
+PLANT_UNITS = {i.name: ("" if i.unit == "-" else i.unit, i.doc.partition("; ")[0])
+               for i in settings_fields(BenchParams)}
 
 _CODE = r"""
 #define I_MAX_SUB 200
@@ -300,16 +294,14 @@ int ehservo_plant_init(ehservo_plant_state *s, const ehservo_plant_params *p, do
 def plant_module(plant: BenchParams, meta: dict) -> CModule:
     """The C module of the bench plant ``plant`` (double precision)."""
     names = [f.name for f in fields(BenchParams)]
-    unknown = [n for n in names if n not in PLANT_UNITS]
+    unknown = [n for n in names if n not in _TEMPLATE_FIELDS]
     if unknown:
         raise NotImplementedError(
             f"BenchParams field(s) {unknown} are unknown to the plant's C template: it must "
             "be updated before the plant can be exported")
     params = []
     for n in names:
-        unit, comment = PLANT_UNITS[n]
-        kind = "int" if n == "n_valves" else "real"
-        params.append(CField(n, getattr(plant, n), f"{comment} [{unit or '-'}]", kind))
+        params.append(setting(plant, n, "int" if n == "n_valves" else "real"))
     st = "ehservo_plant"
     hdr = f"""{banner(st + '.h', 'the bench plant (C99 interface)', meta)}
 #ifndef EHSERVO_PLANT_H
