@@ -34,6 +34,7 @@ from .params import (
     I_VTANH,
     I_WV,
     I_ZV,
+    as_param_array,
 )
 
 __all__ = [
@@ -277,8 +278,6 @@ class SpoolPlay:
     """
 
     def __init__(self, params, w0=0.0):
-        from .model import as_param_array
-
         self._p = as_param_array(params)
         if not math.isfinite(float(w0)):
             raise ValueError(f"w0 must be finite, got {w0!r}")

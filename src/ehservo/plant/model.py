@@ -51,8 +51,8 @@ from .params import (
     I_PMIN,
     I_PP,
     I_S,
-    N_PARAMS,
     BenchParams,
+    as_param_array,
 )
 
 __all__ = ["STATE_NAMES", "N_STATES", "X", "rhs", "rhs_scalar", "rhs_array", "as_param_array",
@@ -122,24 +122,6 @@ def rhs_array(x, u, p, dx):
     r = rhs_scalar(x[X.y], x[X.v], x[X.p1], x[X.p2], x[X.xs], x[X.vs], u, p)
     for i in range(N_STATES):
         dx[i] = r[i]
-
-
-def as_param_array(params):
-    """Return the float64 parameter array for ``params``.
-
-    ``params`` may be None (paper bench), a :class:`BenchParams`, a dict of field overrides
-    (python-control passes dicts), or an array already laid out as ``BenchParams.to_array()``.
-    """
-    if params is None:
-        return BenchParams().to_array()
-    if isinstance(params, BenchParams):
-        return params.to_array()
-    if isinstance(params, dict):
-        return BenchParams(**params).to_array()
-    arr = np.ascontiguousarray(params, dtype=np.float64)
-    if arr.shape != (N_PARAMS,):
-        raise ValueError(f"parameter array must have shape ({N_PARAMS},), got {arr.shape}")
-    return arr
 
 
 def rhs(t, x, u, params=None):

@@ -22,6 +22,7 @@ __all__ = [
     "PARAM_NAMES",
     "N_PARAMS",
     "BenchParams",
+    "as_param_array",
     "centre_leakage_coefficient",
     "dead_volume_for_frequency",
     "index_name",
@@ -375,6 +376,24 @@ def index_name(name: str) -> str:
 #: below are generated from it (module-level ints, which numba compiles as constants)
 PARAM_INDEX = {n: i for i, n in enumerate(PARAM_NAMES)}
 globals().update({index_name(n): i for n, i in PARAM_INDEX.items()})
+
+
+def as_param_array(params):
+    """Return the float64 parameter array for ``params`` (shape ``(N_PARAMS,)``).
+
+    ``params`` may be None (paper bench), a :class:`BenchParams`, a dict of field overrides
+    (python-control passes dicts), or an array already laid out as ``BenchParams.to_array()``.
+    """
+    if params is None:
+        return BenchParams().to_array()
+    if isinstance(params, BenchParams):
+        return params.to_array()
+    if isinstance(params, dict):
+        return BenchParams(**params).to_array()
+    arr = np.ascontiguousarray(params, dtype=np.float64)
+    if arr.shape != (N_PARAMS,):
+        raise ValueError(f"parameter array must have shape ({N_PARAMS},), got {arr.shape}")
+    return arr
 
 
 def natural_frequency(params=None, y=Y_HYD_PAPER):

@@ -31,6 +31,7 @@ from ..plant.model import X, rhs_scalar
 from ..plant.params import I_PP, I_PT
 from ..plant.sensors import SN
 from ..plant.sensors import adc_quantise_levels as _adc_levels
+from .result import REC_COLUMNS as _RECORDED
 
 # the compiled kernels, taken from the registries (numba freezes them as globals)
 ard_step = get_method("ard").loop_kind
@@ -47,9 +48,11 @@ adaptive_robust_u = get_controller("adaptive_robust").loop_kind
 __all__ = ["DIFF_EXACT", "LOOP_CTRL_KERNELS", "LOOP_DIFF_KERNELS", "REC_COLUMNS", "closed_loop",
            "control_u", "diff_step"]
 
-#: columns of the record array written by :func:`closed_loop`
-REC_COLUMNS = ("y", "v", "a", "p1", "p2", "y_meas", "p1_meas", "p2_meas", "y_hat", "v_hat",
-               "a_hat", "u")
+#: columns of the record array written by :func:`closed_loop`: the series of
+#: :class:`~ehservo.simulation.SimulationResult` declared ``recorded`` (their one declaration,
+#: with the units); the compiled code bakes in ``R`` below, so a change of that order must
+#: also touch this file (numba's cache is keyed on it)
+REC_COLUMNS = _RECORDED
 #: index of each record column (``rec[k, R.y_hat]``), generated from REC_COLUMNS
 R = IntEnum("R", REC_COLUMNS, start=0)
 

@@ -2,100 +2,76 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import dataclasses
+from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SimulationResult"]
+from ..fields import quantity
+
+__all__ = ["REC_COLUMNS", "SERIES_UNITS", "SimulationResult"]
+
+
+#: SI unit -> (factor, unit shown) of the plots' axes (lengths in mm)
+_PLOT_UNITS = {"m": (1e3, "mm"), "m/s": (1e3, "mm/s"), "m/s^2": (1e3, "mm/s$^2$")}
+
+
+def _display(unit: str) -> tuple:
+    """(factor, label) turning a series in ``unit`` into the plots' axis unit."""
+    return _PLOT_UNITS.get(unit, (1.0, unit))
+
+
+def _recorded(unit: str, doc: str):
+    """A series the compiled loop writes into its record array (:data:`REC_COLUMNS`)."""
+    return quantity(unit=unit, doc=doc, metadata={"recorded": True})
 
 
 @dataclass
 class SimulationResult:
     """Time series of one closed-loop run, sampled at the control ticks (SI units).
 
-    Attributes
-    ----------
-    t : numpy.ndarray
-        Shape (N,), tick times [s]. Every series below has this shape.
-    y : numpy.ndarray
-        True position [m].
-    v : numpy.ndarray
-        True velocity [m/s].
-    a : numpy.ndarray
-        True acceleration [m/s^2].
-    p1 : numpy.ndarray
-        True chamber-1 pressure [Pa].
-    p2 : numpy.ndarray
-        True chamber-2 pressure [Pa].
-    y_meas : numpy.ndarray
-        Position sensor reading [m].
-    p1_meas : numpy.ndarray
-        Chamber-1 pressure sensor reading [Pa].
-    p2_meas : numpy.ndarray
-        Chamber-2 pressure sensor reading [Pa].
-    y_hat : numpy.ndarray
-        Differentiator's position estimate [m].
-    v_hat : numpy.ndarray
-        Differentiator's velocity estimate [m/s].
-    a_hat : numpy.ndarray
-        Differentiator's acceleration estimate [m/s^2].
-    u : numpy.ndarray
-        Valve input applied on [t_k, t_(k+1)) (normalised, -).
-    y_ref : numpy.ndarray
-        Reference position [m].
-    v_ref : numpy.ndarray
-        Reference velocity [m/s].
-    a_ref : numpy.ndarray
-        Reference acceleration [m/s^2].
-    jerk_ref : numpy.ndarray
-        Reference jerk [m/s^3].
-    metrics : dict
-        Metrics of the run (see :func:`ehservo.simulation.compute_metrics`).
-    config : dict
-        The run's settings.
-    estimates : dict
-        The law's on-line estimates at each tick (the values it used on that tick), name ->
-        array of shape (N,): for ``adaptive_robust`` ``"R_scale"`` (bench valve gain over the
-        model's, -) and ``"u_offset"`` (valve-input offset, fraction of rated input); empty
-        for a law that adapts nothing.
-    estimate_units : dict
-        name -> unit of each entry of ``estimates``.
-    estimator_fault : str or None
-        Why an estimate was flagged as a fault (its time, value and the physical bound it
-        exceeds; :mod:`ehservo.simulation.faults`), None without a fault.
+    Each series is an array of shape (N,) and declares its unit and meaning once
+    (:func:`ehservo.fields.quantity`): :data:`UNITS`, :meth:`to_pandas`, :meth:`plot` and the
+    compiled loop's record layout (:data:`REC_COLUMNS`, the series marked ``recorded``) read
+    that declaration.
     """
 
-    t: np.ndarray
-    y: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
-    p1: np.ndarray
-    p2: np.ndarray
-    y_meas: np.ndarray
-    p1_meas: np.ndarray
-    p2_meas: np.ndarray
-    y_hat: np.ndarray
-    v_hat: np.ndarray
-    a_hat: np.ndarray
-    u: np.ndarray
-    y_ref: np.ndarray
-    v_ref: np.ndarray
-    a_ref: np.ndarray
-    jerk_ref: np.ndarray
-    metrics: dict = field(default_factory=dict)
-    config: dict = field(default_factory=dict)
-    estimates: dict = field(default_factory=dict)
-    estimate_units: dict = field(default_factory=dict)
-    estimator_fault: str | None = None
+    t: np.ndarray = quantity(unit="s", doc="tick times")
+    y: np.ndarray = _recorded("m", "true position")
+    v: np.ndarray = _recorded("m/s", "true velocity")
+    a: np.ndarray = _recorded("m/s^2", "true acceleration")
+    p1: np.ndarray = _recorded("Pa", "true chamber-1 pressure")
+    p2: np.ndarray = _recorded("Pa", "true chamber-2 pressure")
+    y_meas: np.ndarray = _recorded("m", "position sensor reading")
+    p1_meas: np.ndarray = _recorded("Pa", "chamber-1 pressure sensor reading")
+    p2_meas: np.ndarray = _recorded("Pa", "chamber-2 pressure sensor reading")
+    y_hat: np.ndarray = _recorded("m", "differentiator's position estimate")
+    v_hat: np.ndarray = _recorded("m/s", "differentiator's velocity estimate")
+    a_hat: np.ndarray = _recorded("m/s^2", "differentiator's acceleration estimate")
+    u: np.ndarray = _recorded("-", "valve input applied on [t_k, t_(k+1)), normalised")
+    y_ref: np.ndarray = quantity(unit="m", doc="reference position")
+    v_ref: np.ndarray = quantity(unit="m/s", doc="reference velocity")
+    a_ref: np.ndarray = quantity(unit="m/s^2", doc="reference acceleration")
+    jerk_ref: np.ndarray = quantity(unit="m/s^3", doc="reference jerk")
+    metrics: dict = quantity(unit=None, doc="metrics of the run (see "
+                             "ehservo.simulation.compute_metrics)", default_factory=dict)
+    config: dict = quantity(unit=None, doc="the run's settings", default_factory=dict)
+    estimates: dict = quantity(unit=None, doc="the law's on-line estimates at each tick (the "
+                               "values it used on that tick), name -> array of shape (N,): for "
+                               "adaptive_robust 'R_scale' (bench valve gain over the model's) "
+                               "and 'u_offset' (valve-input offset, fraction of rated input); "
+                               "empty for a law that adapts nothing", default_factory=dict)
+    estimate_units: dict = quantity(unit=None, doc="name -> unit of each entry of estimates",
+                                    default_factory=dict)
+    estimator_fault: str | None = quantity(None, unit=None, doc="why an estimate was flagged "
+                                           "as a fault (its time, value and the physical bound "
+                                           "it exceeds; ehservo.simulation.faults), None "
+                                           "without a fault", optional=True)
 
+    #: column order of :meth:`to_dict` and :meth:`to_pandas` (each quantity next to its
+    #: reference, measurement and estimate)
     _SERIES = ("t", "y_ref", "y", "y_meas", "y_hat", "v_ref", "v", "v_hat", "a_ref", "a",
                "a_hat", "jerk_ref", "p1", "p2", "p1_meas", "p2_meas", "u")
-
-    #: unit of every series (SI)
-    UNITS = {"t": "s", "y_ref": "m", "y": "m", "y_meas": "m", "y_hat": "m", "v_ref": "m/s",
-             "v": "m/s", "v_hat": "m/s", "a_ref": "m/s^2", "a": "m/s^2", "a_hat": "m/s^2",
-             "jerk_ref": "m/s^3", "p1": "Pa", "p2": "Pa", "p1_meas": "Pa", "p2_meas": "Pa",
-             "u": "-"}
 
     @property
     def error(self) -> np.ndarray:
@@ -171,20 +147,24 @@ class SimulationResult:
                 raise ValueError(f"ax: 5 axes needed (one per panel), got {len(ax)}")
             fig = ax[0].figure
         t = self.t
-        ax[0].plot(t, self.y_ref * 1e3, "k--", lw=1, label="desired")
-        ax[0].plot(t, self.y * 1e3, lw=0.8, label="position")
-        ax[0].set_ylabel("position [mm]")
-        ax[1].plot(t, self.error * 1e3, lw=0.8)
-        ax[1].set_ylabel("error [mm]")
-        ax[2].plot(t, self.v_hat * 1e3, lw=0.6, label="estimated")
-        ax[2].plot(t, self.v * 1e3, "k--", lw=0.8, label="true")
-        ax[2].set_ylabel("velocity [mm/s]")
-        ax[3].plot(t, self.a_hat * 1e3, lw=0.6, label="estimated")
-        ax[3].plot(t, self.a * 1e3, "k--", lw=0.8, label="true")
-        ax[3].set_ylabel("acceleration [mm/s$^2$]")
-        ax[4].plot(t, self.u, lw=0.6)
-        ax[4].set_ylabel("valve input u [-]")
-        ax[4].set_xlabel("time [s]")
+        ky, ly = _display(SERIES_UNITS["y"])
+        kv, lv = _display(SERIES_UNITS["v"])
+        ka, la = _display(SERIES_UNITS["a"])
+        ku, lu = _display(SERIES_UNITS["u"])
+        ax[0].plot(t, self.y_ref * ky, "k--", lw=1, label="desired")
+        ax[0].plot(t, self.y * ky, lw=0.8, label="position")
+        ax[0].set_ylabel(f"position [{ly}]")
+        ax[1].plot(t, self.error * ky, lw=0.8)
+        ax[1].set_ylabel(f"error [{ly}]")
+        ax[2].plot(t, self.v_hat * kv, lw=0.6, label="estimated")
+        ax[2].plot(t, self.v * kv, "k--", lw=0.8, label="true")
+        ax[2].set_ylabel(f"velocity [{lv}]")
+        ax[3].plot(t, self.a_hat * ka, lw=0.6, label="estimated")
+        ax[3].plot(t, self.a * ka, "k--", lw=0.8, label="true")
+        ax[3].set_ylabel(f"acceleration [{la}]")
+        ax[4].plot(t, self.u * ku, lw=0.6)
+        ax[4].set_ylabel(f"valve input u [{lu}]")
+        ax[4].set_xlabel(f"time [{_display(SERIES_UNITS['t'])[1]}]")
         for a in (ax[0], ax[2], ax[3]):
             a.legend(loc="upper right", fontsize=8)
         for a in ax:
@@ -198,3 +178,15 @@ class SimulationResult:
             if own:
                 plt.close(fig)
         return fig
+
+
+#: unit of every series of :class:`SimulationResult` (SI), from the fields' declarations
+SERIES_UNITS = {f.name: f.metadata["unit"] for f in dataclasses.fields(SimulationResult)
+                if f.metadata.get("unit") is not None}
+SimulationResult.UNITS = SERIES_UNITS
+#: columns of the record array of the compiled loop (``simulation._kernels.closed_loop``), in
+#: the fields' order: the series declared ``recorded``
+REC_COLUMNS = tuple(f.name for f in dataclasses.fields(SimulationResult)
+                    if f.metadata.get("recorded"))
+if set(SimulationResult._SERIES) != set(SERIES_UNITS):  # pragma: no cover - a declaration bug
+    raise ImportError("SimulationResult._SERIES must list every series once")
