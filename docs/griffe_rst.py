@@ -57,17 +57,20 @@ class RstToMarkdown(griffe.Extension):
 
 
 def field_docs(cls) -> dict:
-    """Field name -> (docstring, default's repr or None) of the dataclass ``cls``'s fields
-    declared with :func:`ehservo.fields.quantity`."""
+    """Field name -> (docstring, default's repr, or None for a required field) of the
+    dataclass ``cls``'s fields declared with :func:`ehservo.fields.quantity`."""
     from ehservo.fields import describe, settings_fields
 
-    defaults = {f.name: f.default for f in dataclasses.fields(cls)}
-    out = {}
-    for info in settings_fields(cls):
-        d = defaults[info.name]
-        out[info.name] = (describe(info) + ".",
-                          None if d is dataclasses.MISSING else repr(d))
-    return out
+    defaults = {}
+    for f in dataclasses.fields(cls):
+        if f.default is not dataclasses.MISSING:
+            defaults[f.name] = repr(f.default)
+        elif f.default_factory is not dataclasses.MISSING:
+            defaults[f.name] = f"{f.default_factory.__name__}()"
+        else:
+            defaults[f.name] = None  # required
+    return {info.name: (describe(info) + ".", defaults[info.name])
+            for info in settings_fields(cls)}
 
 
 class FieldMetadata(griffe.Extension):
@@ -88,5 +91,4 @@ class FieldMetadata(griffe.Extension):
             member = cls.members.get(name)
             if isinstance(member, griffe.Attribute):
                 member.docstring = griffe.Docstring(text, parent=member)
-                if default is not None:
-                    member.value = default
+                member.value = default
