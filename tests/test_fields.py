@@ -157,3 +157,12 @@ def test_c_export_comments_read_the_declarations():
     mod = generate_c(controller="backstepping")
     assert f"/* {describe(field_info(BenchParams, 'beta'))} */" in mod.header
     assert f"/* {describe(field_info(Backstepping, 'c1'))} */" in mod.header
+
+
+@pytest.mark.parametrize("cls", SETTINGS + (SimulationResult,), ids=lambda c: c.__name__)
+def test_help_lists_every_field_with_its_unit(cls):
+    """help() shows the declarations too (document_fields writes the Attributes section)."""
+    doc = cls.__doc__
+    assert "Attributes\n----------" in doc
+    for info in settings_fields(cls):
+        assert f"\n{info.name} : " in doc and f"    {describe(info)}\n" in doc

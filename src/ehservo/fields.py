@@ -19,8 +19,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import MISSING, dataclass
 
-__all__ = ["FieldInfo", "bounds_text", "describe", "field_info", "field_unit", "quantity",
-           "settings_fields"]
+__all__ = ["FieldInfo", "bounds_text", "describe", "document_fields", "field_info",
+           "field_unit", "quantity", "settings_fields"]
 
 
 @dataclass(frozen=True)
@@ -223,3 +223,30 @@ def describe(info: FieldInfo, *, bounds: bool = True) -> str:
         if info.choices:
             text += ", one of " + ", ".join(repr(c) for c in info.choices)
     return text + sep + source
+
+
+def document_fields(cls):
+    """Class decorator: append an ``Attributes`` section built from the declarations to
+    ``cls.__doc__`` (what ``help()`` shows; the docs site reads the same metadata).
+
+    Parameters
+    ----------
+    cls : type
+        A dataclass whose fields are declared with :func:`quantity` (apply above
+        ``@dataclass``).
+
+    Returns
+    -------
+    type
+        ``cls``.
+    """
+    import inspect
+
+    lines = ["Attributes", "----------"]
+    types = {f.name: f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
+             for f in dataclasses.fields(cls)}
+    for info in settings_fields(cls):
+        lines += [f"{info.name} : {types[info.name]}", f"    {describe(info)}"]
+    doc = inspect.cleandoc(cls.__doc__ or "")
+    cls.__doc__ = doc + "\n\n" + "\n".join(lines) + "\n"
+    return cls

@@ -62,7 +62,7 @@ from ehservo.plant.hydraulics import chamber_volumes
 from ehservo.plant.params import I_AR, I_BETA, I_M, I_NV, I_R, I_S
 
 from ..checks import check_fields
-from ..fields import quantity
+from ..fields import document_fields, quantity
 from .backstepping import _init_model
 from .desired_compensation import desired_compensation_gains, hydraulic_stiffness_nb
 from .registry import register_controller
@@ -223,6 +223,7 @@ def arc_vdot_terms(e1, e2, e3, delta, gamma2_dot, theta_err, theta_dot, tau, u, 
             + float(np.dot(theta_err, theta_dot / Gamma - tau)))
 
 
+@document_fields
 @dataclass(frozen=True)
 class AdaptiveRobust:
     """Adaptive robust control on desired compensation (module docstring).

@@ -89,7 +89,7 @@ from ehservo.plant.hydraulics import chamber_volumes
 from ehservo.plant.params import I_AR, I_BETA, I_M, I_NV, I_R, I_S
 
 from ..checks import check_fields
-from ..fields import quantity
+from ..fields import document_fields, quantity
 from .registry import register_controller
 
 __all__ = [
@@ -206,6 +206,7 @@ def _init_model(law) -> None:
             f"{type(law).__name__}.model must be a BenchParams or None, got {law.model!r}")
 
 
+@document_fields
 @dataclass(frozen=True)
 class Backstepping:
     """Backstepping controller, eqs. (16)-(21).

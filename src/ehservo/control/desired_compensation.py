@@ -115,7 +115,7 @@ from ehservo.plant.hydraulics import chamber_volumes
 from ehservo.plant.params import I_AR, I_BETA, I_M, I_NV, I_R, I_S
 
 from ..checks import check_fields
-from ..fields import quantity
+from ..fields import document_fields, quantity
 from .backstepping import _init_model
 from .registry import register_controller
 
@@ -215,6 +215,7 @@ def desired_compensation_u(yd, vd, ad, jd, y, v, a, p1, p2, pP, pT, gains, pm):
     return min(max(u, -1.0), 1.0)
 
 
+@document_fields
 @dataclass(frozen=True)
 class DesiredCompensation:
     """Desired-compensation backstepping controller (module docstring).

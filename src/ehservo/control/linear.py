@@ -41,7 +41,7 @@ from numba import njit
 from ehservo.plant import BenchParams, linearize
 
 from ..checks import check_fields
-from ..fields import quantity
+from ..fields import document_fields, quantity
 from .backstepping import design_params
 from .registry import register_controller
 
@@ -114,6 +114,7 @@ def default_poles(lm, w_c=50.0, zeta=0.2):
     return np.array([-w_c, -zeta * w_h + 1j * wd, -zeta * w_h - 1j * wd])
 
 
+@document_fields
 @dataclass(frozen=True)
 class LinearStateFeedback:
     """Linear state feedback of eq. (22) (sign fixed); build it with :meth:`design`.

@@ -52,7 +52,7 @@ from numba import njit
 from ehservo.plant import BenchParams, linearize
 
 from ..checks import check_fields
-from ..fields import quantity
+from ..fields import document_fields, quantity
 from .backstepping import _init_model
 from .registry import register_controller
 
@@ -96,6 +96,7 @@ def servo_u(yd, vd, ad, jd, y, gains):
     return min(max(u, -1.0), 1.0)
 
 
+@document_fields
 @dataclass(frozen=True)
 class Servo:
     """Proportional position loop plus velocity and acceleration feedforward (module

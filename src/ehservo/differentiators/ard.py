@@ -77,7 +77,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..checks import check_fields
-from ..fields import quantity
+from ..fields import document_fields, quantity
 from ._ard_kernels import (
     ARD_PARAM_NAMES,
     GAIN_STATE_INDICES,
@@ -100,6 +100,7 @@ from .registry import register_method
 __all__ = ["ARD", "ARDParams", "SPREAD_MIN", "X_MAX"]
 
 
+@document_fields
 @dataclass(frozen=True)
 class ARDParams:
     """Parameters of the ARD. Times in s, rates in 1/s; the others are dimensionless.

@@ -118,7 +118,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..checks import check_fields
-from ..fields import quantity
+from ..fields import document_fields, quantity
 from ._auto_bank import _MAX_START, _tables  # noqa: F401 (_MAX_START: the table length)
 from ._base import (
     Differentiator,
@@ -140,6 +140,7 @@ from .registry import register_method
 __all__ = ["AutoKalman", "AutoKalmanParams"]
 
 
+@document_fields
 @dataclass(frozen=True)
 class AutoKalmanParams:
     """Settings of :class:`AutoKalman`; times in s, frequencies in Hz, others dimensionless.

@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass, fields, replace
 import numpy as np
 
 from ..checks import check_fields
-from ..fields import quantity
+from ..fields import document_fields, quantity
 
 __all__ = [
     "PARAM_INDEX",
@@ -160,6 +160,7 @@ V_D_DEFAULT = dead_volume_for_frequency(
 )
 
 
+@document_fields
 @dataclass(frozen=True)
 class BenchParams:
     """Physical and numerical parameters of the bench (SI units; absolute pressures).

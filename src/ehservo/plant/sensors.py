@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 
 from ..checks import check_fields
-from ..fields import quantity
+from ..fields import document_fields, quantity
 from .params import BenchParams
 
 __all__ = ["SENSOR_CHANNELS", "SN", "SensorParams", "Sensors", "adc_quantise",
@@ -120,6 +120,7 @@ def adc_quantise_array(x, lo, hi, bits):
     return out.reshape(arr.shape)
 
 
+@document_fields
 @dataclass(frozen=True)
 class SensorParams:
     """Sensor ranges and accuracies (SI units; pressures absolute).

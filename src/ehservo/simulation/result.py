@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..fields import quantity
+from ..fields import document_fields, quantity
 
 __all__ = ["REC_COLUMNS", "SERIES_UNITS", "SimulationResult"]
 
@@ -26,6 +26,7 @@ def _recorded(unit: str, doc: str):
     return quantity(unit=unit, doc=doc, metadata={"recorded": True})
 
 
+@document_fields
 @dataclass
 class SimulationResult:
     """Time series of one closed-loop run, sampled at the control ticks (SI units).
