@@ -50,8 +50,7 @@ __all__ = ["DIFF_EXACT", "LOOP_CTRL_KERNELS", "LOOP_DIFF_KERNELS", "REC_COLUMNS"
 
 #: columns of the record array written by :func:`closed_loop`: the series of
 #: :class:`~ehservo.simulation.SimulationResult` declared ``recorded`` (their one declaration,
-#: with the units); the compiled code bakes in ``R`` below, so a change of that order must
-#: also touch this file (numba's cache is keyed on it)
+#: with the units)
 REC_COLUMNS = _RECORDED
 #: index of each record column (``rec[k, R.y_hat]``), generated from REC_COLUMNS
 R = IntEnum("R", REC_COLUMNS, start=0)
