@@ -13,6 +13,8 @@ import numbers
 
 import numpy as np
 
+from .fields import bounds_text, settings_fields
+
 __all__ = ["DT_RANGE", "MAX_DURATION_S", "MAX_RK4_STEPS", "MAX_SUBSTEPS", "add_name",
            "check_dt", "check_fields", "check_finite", "check_integer", "check_positive",
            "check_state_vector", "lookup_name", "normalise_name", "remove_name"]
@@ -248,47 +250,45 @@ def check_fields(obj, *, prefix: str | None = None, names=None) -> None:
         strings are refused), a NaN or infinite value, a fraction where a whole number is
         needed, a value out of bounds.
     """
-    from .fields import settings_fields
-
     pre = f"{type(obj).__name__}." if prefix is None else prefix
-    only = None if names is None else set(names)
     for info in settings_fields(obj):
-        if only is not None and info.name not in only:
+        if names is not None and info.name not in names:
             continue
-        name, v = f"{pre}{info.name}", getattr(obj, info.name)
+        v = getattr(obj, info.name)
         if v is None and info.optional:
             continue
         if info.choices is not None:
             if isinstance(v, bool | np.bool_) or v not in info.choices:
-                raise ValueError(f"{name} must be {_choices_text(info.choices)}, got {v!r}")
+                raise ValueError(f"{pre}{info.name} must be {_choices_text(info.choices)}, "
+                                 f"got {v!r}")
             continue
         if info.unit is None and info.bounds is None and not info.integer:
             continue  # not a number (a model): the class checks it
         if isinstance(v, tuple | list | np.ndarray):  # a fixed set of numbers: each entry
-            for i, x in enumerate(v):
-                _check_number(f"{name}[{i}]", x, info)
+            for k, x in enumerate(v):
+                _check_number(pre, f"{info.name}[{k}]", x, info)
         else:
-            _check_number(name, v, info)
+            _check_number(pre, info.name, v, info)
 
 
-def _check_number(name: str, v, info) -> None:
-    from .fields import bounds_text
-
-    if isinstance(v, bool | np.bool_) or not isinstance(v, numbers.Real):
-        raise ValueError(f"{name} must be a real number, got {v!r}")
+def _check_number(pre: str, name: str, v, info) -> None:
+    if type(v) is not float and (isinstance(v, bool | np.bool_)
+                                 or not isinstance(v, numbers.Real)):
+        raise ValueError(f"{pre}{name} must be a real number, got {v!r}")
     if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {v!r}")
-    rng = bounds_text(info)
+        raise ValueError(f"{pre}{name} must be finite, got {v!r}")
     if info.integer and int(v) != v:
-        raise ValueError(f"{name} must be an integer{' ' + rng if rng else ''}, got {v!r}")
+        rng = bounds_text(info)
+        raise ValueError(f"{pre}{name} must be an integer{' ' + rng if rng else ''}, "
+                         f"got {v!r}")
     if info.bounds is not None:
         lo, hi = info.bounds
-        s = info.strict or ""
+        s = info.strict
         bad = ((lo is not None and (v <= lo if s in ("low", "both") else v < lo))
                or (hi is not None and (v >= hi if s in ("high", "both") else v > hi)))
         if bad:
             kind = "an integer " if info.integer else ""
-            raise ValueError(f"{name} must be {kind}{rng}, got {v!r}")
+            raise ValueError(f"{pre}{name} must be {kind}{bounds_text(info)}, got {v!r}")
 
 
 def normalise_name(name, *, what: str = "method") -> str:

@@ -100,6 +100,29 @@ def quantity(default=MISSING, *, unit: str | None, doc: str, bounds: tuple | Non
                              metadata=metadata, **field_kwargs)
 
 
+def _info(f: dataclasses.Field) -> FieldInfo:
+    md = f.metadata
+    return FieldInfo(name=f.name, unit=md.get("unit"), doc=md.get("doc"),
+                     bounds=md.get("bounds"), strict=md.get("strict"),
+                     integer=bool(md.get("integer", False)), choices=md.get("choices"),
+                     optional=bool(md.get("optional", False)))
+
+
+#: class -> its declared fields (the metadata of a class never changes once it is made)
+_DECLARED: dict = {}
+
+
+def _declared(cls) -> dict:
+    cls = cls if isinstance(cls, type) else type(cls)
+    try:
+        return _DECLARED[cls]
+    except KeyError:
+        pass
+    out = {f.name: _info(f) for f in dataclasses.fields(cls)}
+    _DECLARED[cls] = out
+    return out
+
+
 def field_info(cls, name: str) -> FieldInfo | None:
     """The declared metadata of field ``name`` of dataclass ``cls`` (or an instance).
 
@@ -116,14 +139,7 @@ def field_info(cls, name: str) -> FieldInfo | None:
         None when ``cls`` has no such field; a :class:`FieldInfo` whose entries are None
         when the field declares nothing.
     """
-    for f in dataclasses.fields(cls):
-        if f.name == name:
-            md = f.metadata
-            return FieldInfo(name=name, unit=md.get("unit"), doc=md.get("doc"),
-                             bounds=md.get("bounds"), strict=md.get("strict"),
-                             integer=bool(md.get("integer", False)),
-                             choices=md.get("choices"), optional=bool(md.get("optional", False)))
-    return None
+    return _declared(cls).get(name)
 
 
 def field_unit(cls, name: str) -> str | None:
@@ -144,7 +160,10 @@ def field_unit(cls, name: str) -> str | None:
     return None if info is None else info.unit
 
 
-def settings_fields(cls) -> list[FieldInfo]:
+_SETTINGS: dict = {}
+
+
+def settings_fields(cls) -> tuple[FieldInfo, ...]:
     """The :class:`FieldInfo` of every field of ``cls`` declared with :func:`quantity`.
 
     Parameters
@@ -154,10 +173,17 @@ def settings_fields(cls) -> list[FieldInfo]:
 
     Returns
     -------
-    list of FieldInfo
+    tuple of FieldInfo
         In field order.
     """
-    return [field_info(cls, f.name) for f in dataclasses.fields(cls) if "doc" in f.metadata]
+    key = cls if isinstance(cls, type) else type(cls)
+    try:
+        return _SETTINGS[key]
+    except KeyError:
+        pass
+    out = tuple(i for i in _declared(key).values() if i.doc is not None)
+    _SETTINGS[key] = out
+    return out
 
 
 def _num(x) -> str:
