@@ -9,6 +9,7 @@ import pyarrow.parquet as pq
 import pytest
 from sweep_specs import short_spec
 
+from ehservo import fields as fields_mod
 from ehservo.control.backstepping import Backstepping
 from ehservo.differentiators.ard import ARDParams
 from ehservo.fields import field_unit
@@ -27,11 +28,12 @@ TINY = short_spec(sweep={"runs": 2, "controller": "backstepping"},
 
 def _declare(monkeypatch, cls, name, unit):
     """Declare ``unit`` on field ``name`` of dataclass ``cls`` for one test (the metadata
-    :func:`ehservo.fields.quantity` writes), so the test does not depend on which fields
-    declare units today."""
+    :func:`ehservo.fields.quantity` writes; the per-class cache of declarations is swapped
+    for the test so the change is seen and undone after)."""
     f = cls.__dataclass_fields__[name]
     monkeypatch.setattr(f, "metadata", types.MappingProxyType(
         {**f.metadata, "unit": unit, "doc": f"test: {name}", "bounds": None}))
+    monkeypatch.setattr(fields_mod, "_DECLARED", {})
     assert field_unit(cls, name) == unit
 
 
@@ -78,20 +80,20 @@ def test_parameter_columns_carry_their_fields_declared_unit(swept):
         assert got.get(col) == field_unit(cls, col.split(".", 1)[1]), col
 
 
-def test_a_declared_field_unit_reaches_the_schema(monkeypatch):
-    _declare(monkeypatch, BenchParams, "beta", "Pa")
-    _declare(monkeypatch, SensorParams, "y_noise", "m")
-    _declare(monkeypatch, Backstepping, "c1", "1/s")
-    _declare(monkeypatch, ARDParams, "K0", "-")  # an option of ARD(dt, params: ARDParams)
+def test_a_declared_field_unit_reaches_the_schema():
+    """Each swept settings field's own declaration (ehservo.fields.quantity) is what the
+    schema carries: plant, sensors, the law's gains and the differentiator's settings."""
     schema = part_schema(load_spec(TINY))
-    assert schema.field("plant.beta").metadata[b"unit"] == b"Pa"
+    for col, cls in (("plant.beta", BenchParams), ("sensors.y_noise", SensorParams),
+                     ("controller.c1", Backstepping), ("differentiator.K0", ARDParams)):
+        unit = field_unit(cls, col.split(".", 1)[1])
+        assert unit, f"{cls.__name__} declares no unit for {col}"
+        assert schema.field(col).metadata[b"unit"] == unit.encode(), col
     assert schema.field("sensors.y_noise").metadata[b"unit"] == b"m"
-    assert schema.field("controller.c1").metadata[b"unit"] == b"1/s"
-    assert schema.field("differentiator.K0").metadata[b"unit"] == b"-"
 
 
 def test_plant_beta_is_in_pascal_from_bench_params_own_metadata(swept):
-    """Needs BenchParams' field metadata (helper B, issue 23 item 2): beta declared in Pa."""
+    """The issue's own check: BenchParams declares beta in Pa and the part file says so."""
     _, _, parts = swept
     md = pq.read_schema(parts[0]).field("plant.beta").metadata or {}
     assert md.get(b"unit") == b"Pa", "BenchParams.beta declares no unit (fields.quantity)"
