@@ -8,19 +8,19 @@ from ehservo.differentiators import registry as dreg
 
 
 @pytest.fixture
-def method_registry(monkeypatch):
-    """The differentiator registry module, restored after the test."""
-    monkeypatch.setattr(dreg, "_REGISTRY", dict(dreg._REGISTRY))
-    monkeypatch.setattr(dreg, "_ALIASES", dict(dreg._ALIASES))
-    return dreg
+def method_registry():
+    """The differentiator registry module, its table restored after the test."""
+    saved = dreg.METHODS.snapshot()
+    yield dreg
+    dreg.METHODS.restore(saved)
 
 
 @pytest.fixture
-def controller_registry(monkeypatch):
-    """The controller registry module, restored after the test."""
-    monkeypatch.setattr(creg, "_REGISTRY", dict(creg._REGISTRY))
-    monkeypatch.setattr(creg, "_ALIASES", dict(creg._ALIASES))
-    return creg
+def controller_registry():
+    """The controller registry module, its table restored after the test."""
+    saved = creg.CONTROLLERS.snapshot()
+    yield creg
+    creg.CONTROLLERS.restore(saved)
 
 
 @pytest.fixture
@@ -32,6 +32,7 @@ def replace_method(method_registry):
         old = method_registry.unregister_method(name)
         return method_registry.register_method(
             old.name, cls, aliases=old.aliases, max_order=old.max_order, needs_L=old.needs_L,
-            loop_kind=old.loop_kind, options=old.options, summary=old.summary)
+            loop_kind=old.loop_kind, options=old.options, summary=old.summary,
+            c_emitter=old.c_emitter)
 
     return _replace

@@ -7,15 +7,14 @@ float or a bool (``TypeError``), never truncated; reals must be finite. A wrong 
 
 from __future__ import annotations
 
-import difflib
 import math
 import numbers
 
 import numpy as np
 
-__all__ = ["DT_RANGE", "MAX_DURATION_S", "MAX_RK4_STEPS", "MAX_SUBSTEPS", "add_name",
-           "check_dt", "check_finite", "check_integer", "check_positive", "check_state_vector",
-           "lookup_name", "normalise_name", "remove_name"]
+__all__ = ["DT_RANGE", "MAX_DURATION_S", "MAX_RK4_STEPS", "MAX_SUBSTEPS", "check_dt",
+           "check_finite", "check_integer", "check_positive", "check_state_vector",
+           "normalise_name"]
 
 
 #: sampling periods [s] accepted everywhere (library and CLI, from this one definition):
@@ -222,7 +221,7 @@ def check_state_vector(name: str, value, size: int) -> np.ndarray:
 def normalise_name(name, *, what: str = "method") -> str:
     """Canonical spelling of a registered name: lower case, ``-`` -> ``_``, stripped.
 
-    The one normaliser of the registries (differentiator methods and controllers).
+    The one normaliser of the registries (:class:`ehservo.registry.Registry`).
 
     Parameters
     ----------
@@ -249,89 +248,3 @@ def normalise_name(name, *, what: str = "method") -> str:
     if not isinstance(name, str):
         raise TypeError(f"a {what} name must be a str, got {type(name).__name__} {name!r}")
     return name.strip().lower().replace("-", "_")
-
-
-def add_name(registry: dict, aliases: dict, keys, info, *, what: str) -> None:
-    """Enter ``info`` in a registry under ``keys[0]``, with ``keys[1:]`` as its aliases.
-
-    The one name table of the registries (differentiator methods and controllers).
-
-    Parameters
-    ----------
-    registry : dict
-        Canonical name -> entry, updated in place.
-    aliases : dict
-        Alias -> canonical name, updated in place.
-    keys : sequence of str
-        The normalised canonical name, then the normalised aliases.
-    info : object
-        The entry stored under ``keys[0]``.
-    what : str
-        What is named, for the error message (e.g. ``"controller"``).
-
-    Raises
-    ------
-    ValueError
-        If a name or an alias is already taken; nothing is entered then.
-    """
-    for k in keys:
-        if k in registry or k in aliases:
-            raise ValueError(f"{what} name {k!r} is already registered")
-    registry[keys[0]] = info
-    for a in keys[1:]:
-        aliases[a] = keys[0]
-
-
-def remove_name(registry: dict, aliases: dict, key: str, alias_keys) -> None:
-    """Remove the canonical name ``key`` and its ``alias_keys`` from a registry.
-
-    Parameters
-    ----------
-    registry : dict
-        Canonical name -> entry, updated in place.
-    aliases : dict
-        Alias -> canonical name, updated in place.
-    key : str
-        The canonical name (present).
-    alias_keys : sequence of str
-        Its aliases.
-    """
-    del registry[key]
-    for a in alias_keys:
-        aliases.pop(a, None)
-
-
-def lookup_name(registry: dict, aliases: dict, key: str, *, shown, what: str, choices):
-    """The entry for the normalised name or alias ``key``.
-
-    Parameters
-    ----------
-    registry : dict
-        Canonical name -> entry.
-    aliases : dict
-        Alias -> canonical name.
-    key : str
-        The normalised name looked up.
-    shown : object
-        The name as the user gave it, for the error message.
-    what : str
-        What is named, for the error message (e.g. ``"controller"``).
-    choices : list of str
-        The names listed in the error message.
-
-    Returns
-    -------
-    object
-        The registry entry.
-
-    Raises
-    ------
-    ValueError
-        For an unknown name: the message offers the closest name and lists the choices.
-    """
-    key = aliases.get(key, key)
-    if key in registry:
-        return registry[key]
-    close = difflib.get_close_matches(key, list(registry) + list(aliases), n=1)
-    hint = f"; did you mean {aliases.get(close[0], close[0])!r}?" if close else ""
-    raise ValueError(f"unknown {what} {shown!r}{hint} (choose from {choices})")

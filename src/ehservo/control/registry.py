@@ -34,9 +34,11 @@ import inspect
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from ..checks import add_name, lookup_name, normalise_name, remove_name
+from ..registry import Entry, Registry, first_doc_line
 
 __all__ = [
+    "CONTROLLERS",
+    "CONTROLLER_ORDER",
     "ControllerInfo",
     "controller_names",
     "controllers",
@@ -45,13 +47,14 @@ __all__ = [
     "unregister_controller",
 ]
 
-
-def _normalise(name) -> str:
-    return normalise_name(name, what="controller")
+#: the built-in controllers, in the order of the CLI choices and of the compiled loop's
+#: kernel table (ehservo.simulation._kernels): the one registration order
+CONTROLLER_ORDER = ("backstepping", "desired_compensation", "adaptive_robust", "linear",
+                    "servo")
 
 
 @dataclass(frozen=True)
-class ControllerInfo:
+class ControllerInfo(Entry):
     """What the registry knows about one controller.
 
     Attributes
@@ -68,17 +71,13 @@ class ControllerInfo:
         Names of the keyword options of :meth:`build` (gains, mode, ...).
     summary : str
         One line for tables, ``--help`` and the documentation.
+    c_emitter : str or callable or None
+        The C template (:attr:`ehservo.registry.Entry.c_emitter`), or None.
     builder : callable or None
         ``builder(model, **options)`` returning an instance; None means
         ``cls(model=model, **options)``.
     """
 
-    name: str
-    cls: type
-    aliases: tuple = ()
-    loop_kind: Callable | None = None
-    options: tuple = ()
-    summary: str = ""
     builder: Callable | None = None
 
     def build(self, model, **options):
@@ -101,12 +100,12 @@ class ControllerInfo:
         return self.cls(model=model, **options)
 
 
-_REGISTRY: dict[str, ControllerInfo] = {}
-_ALIASES: dict[str, str] = {}
+#: the registry of controllers (a :class:`ehservo.registry.Registry`)
+CONTROLLERS: Registry[ControllerInfo] = Registry("controller", CONTROLLER_ORDER)
 
 
 def register_controller(name: str, cls: type | None = None, *, aliases=(), loop_kind=None,
-                        options=None, summary="", builder=None):
+                        options=None, summary="", builder=None, c_emitter=None):
     """Register a controller (as a call or as a class decorator).
 
     Parameters
@@ -126,6 +125,9 @@ def register_controller(name: str, cls: type | None = None, *, aliases=(), loop_
         One-line description; default: the first line of the class docstring.
     builder : callable, optional
         ``builder(model, **options)``; default ``cls(model=model, **options)``.
+    c_emitter : str or callable, optional
+        The C template ``emitter(law, precision, meta)`` or its place ``"module:function"``
+        (:class:`ehservo.registry.Entry`); None: no C export.
 
     Returns
     -------
@@ -140,22 +142,21 @@ def register_controller(name: str, cls: type | None = None, *, aliases=(), loop_
     if cls is None:
         def deco(c):
             register_controller(name, c, aliases=aliases, loop_kind=loop_kind,
-                                options=options, summary=summary, builder=builder)
+                                options=options, summary=summary, builder=builder,
+                                c_emitter=c_emitter)
             return c
         return deco
-    key = _normalise(name)
-    keys = [key, *(_normalise(a) for a in aliases)]
     if options is None:
         sig = inspect.signature(builder if builder is not None else cls)
         options = tuple(n for i, n in enumerate(sig.parameters)
                         if n not in ("model", "model_params", "cls", "self")
                         and not (builder is not None and i == 0))
-    if not summary:
-        summary = (inspect.getdoc(cls) or "").split("\n", 1)[0]
-    info = ControllerInfo(name=key, cls=cls, aliases=tuple(keys[1:]), loop_kind=loop_kind,
-                          options=tuple(options), summary=summary, builder=builder)
-    add_name(_REGISTRY, _ALIASES, keys, info, what="controller")
-    return info
+    info = ControllerInfo(name=CONTROLLERS.normalise(name), cls=cls,
+                          aliases=tuple(CONTROLLERS.normalise(a) for a in aliases),
+                          loop_kind=loop_kind, options=tuple(options),
+                          summary=summary or first_doc_line(cls), builder=builder,
+                          c_emitter=c_emitter)
+    return CONTROLLERS.register(info)
 
 
 def unregister_controller(name: str) -> ControllerInfo:
@@ -171,9 +172,7 @@ def unregister_controller(name: str) -> ControllerInfo:
     ControllerInfo
         The removed entry.
     """
-    info = get_controller(name)
-    remove_name(_REGISTRY, _ALIASES, info.name, info.aliases)
-    return info
+    return CONTROLLERS.unregister(name)
 
 
 def get_controller(name) -> ControllerInfo:
@@ -194,12 +193,12 @@ def get_controller(name) -> ControllerInfo:
     ValueError
         For an unknown name: the message offers the closest name and lists the choices.
     """
-    return lookup_name(_REGISTRY, _ALIASES, _normalise(name), shown=name, what="controller",
-                       choices=controller_names())
+    return CONTROLLERS.get(name)
 
 
 def controller_names(*, loop=False) -> list[str]:
-    """Canonical names of the registered controllers, in registration order.
+    """Canonical names of the registered controllers, in registry order
+    (:data:`CONTROLLER_ORDER`, then those registered at run time).
 
     Parameters
     ----------
@@ -211,15 +210,15 @@ def controller_names(*, loop=False) -> list[str]:
     list of str
         The names.
     """
-    return [k for k, c in _REGISTRY.items() if not loop or c.loop_kind is not None]
+    return CONTROLLERS.names(loop=loop)
 
 
 def controllers() -> list[ControllerInfo]:
-    """All registry entries, in registration order.
+    """All registry entries, in registry order.
 
     Returns
     -------
     list of ControllerInfo
         The entries.
     """
-    return list(_REGISTRY.values())
+    return CONTROLLERS.entries()

@@ -17,20 +17,16 @@ registered in :mod:`ehservo.differentiators.registry` (:func:`method_names`,
 :func:`compare` runs several methods on one signal and judges them without ground truth
 (:mod:`ehservo.differentiators.judges`).
 """
-# ruff: noqa: I001 -- registration order is the order of the CLI choices and of compare()
-
 from ._base import Differentiator, DifferentiatorState, DivergedError
 from .api import differentiate, make_differentiator
 from .ard import ARD, ARDParams
+from .auto import AutoKalman, AutoKalmanParams
 from .central import CentralDifference
 from .comparison import Comparison, MethodRun, SkippedMethod, compare
+from .kalman import Kalman, KalmanDifferentiator
 from .levant import LEVANT_GAINS, Levant
 from .registry import MethodInfo, get_method, method_names, register_method, unregister_method
 from .super_twisting import SuperTwisting
-
-# registered after the methods above (registration order is the order of the CLI choices)
-from .kalman import Kalman, KalmanDifferentiator  # noqa: E402, I001
-from .auto import AutoKalman, AutoKalmanParams  # noqa: E402, I001
 
 __all__ = [
     "ARD",

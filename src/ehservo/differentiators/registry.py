@@ -37,14 +37,16 @@ when the class takes an ``order`` argument, else ``cls(dt, **options)`` after ch
 from __future__ import annotations
 
 import inspect
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..checks import add_name, lookup_name, normalise_name, remove_name
+from ..checks import normalise_name
+from ..registry import Entry, Registry, first_doc_line
 
 __all__ = [
+    "METHODS",
+    "METHOD_ORDER",
     "MethodInfo",
     "get_method",
     "method_names",
@@ -54,6 +56,10 @@ __all__ = [
     "unregister_method",
 ]
 
+#: the built-in methods, in the order of the CLI choices, of compare() and of the compiled
+#: loop's kernel table (ehservo.simulation._kernels): the one registration order
+METHOD_ORDER = ("ard", "central", "levant", "super_twisting", "kalman", "auto")
+
 
 def _check_order(name: str, order) -> int:
     if isinstance(order, bool) or not isinstance(order, int | np.integer) or order < 1:
@@ -62,7 +68,7 @@ def _check_order(name: str, order) -> int:
 
 
 @dataclass(frozen=True)
-class MethodInfo:
+class MethodInfo(Entry):
     """What the registry knows about one differentiation method.
 
     Attributes
@@ -85,16 +91,12 @@ class MethodInfo:
         Names of the keyword options the class accepts (besides ``dt`` and ``order``).
     summary : str
         One line for tables, ``--help`` and the documentation.
+    c_emitter : str or callable or None
+        The C template (:attr:`ehservo.registry.Entry.c_emitter`), or None.
     """
 
-    name: str
-    cls: type
-    aliases: tuple = ()
     max_order: int | None = None
     needs_L: bool = False
-    loop_kind: Callable | None = None
-    options: tuple = ()
-    summary: str = ""
 
     @property
     def takes_order(self) -> bool:
@@ -148,8 +150,8 @@ class MethodInfo:
         return self.cls(dt, **options)
 
 
-_REGISTRY: dict[str, MethodInfo] = {}
-_ALIASES: dict[str, str] = {}
+#: the registry of differentiation methods (a :class:`ehservo.registry.Registry`)
+METHODS: Registry[MethodInfo] = Registry("differentiation method", METHOD_ORDER)
 
 
 def _options_of(cls) -> tuple:
@@ -159,7 +161,7 @@ def _options_of(cls) -> tuple:
 
 
 def register_method(name: str, cls: type | None = None, *, aliases=(), max_order=None,
-                    needs_L=False, loop_kind=None, options=None, summary=""):
+                    needs_L=False, loop_kind=None, options=None, summary="", c_emitter=None):
     """Register a differentiation method (as a call or as a class decorator).
 
     Parameters
@@ -181,6 +183,9 @@ def register_method(name: str, cls: type | None = None, *, aliases=(), max_order
         ``order``.
     summary : str
         One-line description; default: the first line of the class docstring.
+    c_emitter : str or callable, optional
+        The C template ``emitter(obj, precision, meta)`` or its place ``"module:function"``
+        (:class:`ehservo.registry.Entry`); None: no C export.
 
     Returns
     -------
@@ -195,21 +200,18 @@ def register_method(name: str, cls: type | None = None, *, aliases=(), max_order
     if cls is None:
         def deco(c):
             register_method(name, c, aliases=aliases, max_order=max_order, needs_L=needs_L,
-                            loop_kind=loop_kind, options=options, summary=summary)
+                            loop_kind=loop_kind, options=options, summary=summary,
+                            c_emitter=c_emitter)
             return c
         return deco
     key = normalise_name(name)
-    keys = [key, *(normalise_name(a) for a in aliases)]
     if max_order is not None:
         max_order = _check_order(key, max_order)
-    if not summary:
-        summary = (inspect.getdoc(cls) or "").split("\n", 1)[0]
-    info = MethodInfo(name=key, cls=cls, aliases=tuple(keys[1:]), max_order=max_order,
-                      needs_L=bool(needs_L), loop_kind=loop_kind,
+    info = MethodInfo(name=key, cls=cls, aliases=tuple(normalise_name(a) for a in aliases),
+                      max_order=max_order, needs_L=bool(needs_L), loop_kind=loop_kind,
                       options=tuple(_options_of(cls) if options is None else options),
-                      summary=summary)
-    add_name(_REGISTRY, _ALIASES, keys, info, what="differentiation method")
-    return info
+                      summary=summary or first_doc_line(cls), c_emitter=c_emitter)
+    return METHODS.register(info)
 
 
 def unregister_method(name: str) -> MethodInfo:
@@ -225,9 +227,7 @@ def unregister_method(name: str) -> MethodInfo:
     MethodInfo
         The removed entry.
     """
-    info = get_method(name)
-    remove_name(_REGISTRY, _ALIASES, info.name, info.aliases)
-    return info
+    return METHODS.unregister(name)
 
 
 def get_method(name) -> MethodInfo:
@@ -248,12 +248,12 @@ def get_method(name) -> MethodInfo:
     ValueError
         For an unknown name: the message offers the closest name and lists the choices.
     """
-    return lookup_name(_REGISTRY, _ALIASES, normalise_name(name), shown=name,
-                       what="differentiation method", choices=method_names())
+    return METHODS.get(name)
 
 
 def method_names(*, loop=False) -> list[str]:
-    """Canonical names of the registered methods, in registration order.
+    """Canonical names of the registered methods, in registry order (:data:`METHOD_ORDER`,
+    then those registered at run time).
 
     Parameters
     ----------
@@ -265,15 +265,15 @@ def method_names(*, loop=False) -> list[str]:
     list of str
         The names.
     """
-    return [k for k, m in _REGISTRY.items() if not loop or m.loop_kind is not None]
+    return METHODS.names(loop=loop)
 
 
 def methods() -> list[MethodInfo]:
-    """All registry entries, in registration order.
+    """All registry entries, in registry order.
 
     Returns
     -------
     list of MethodInfo
         The entries.
     """
-    return list(_REGISTRY.values())
+    return METHODS.entries()
