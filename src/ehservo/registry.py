@@ -26,7 +26,13 @@ from typing import Generic, TypeVar
 
 from .checks import normalise_name
 
-__all__ = ["Entry", "Registry", "first_doc_line"]
+__all__ = ["Entry", "OptionError", "Registry", "first_doc_line"]
+
+
+class OptionError(ValueError):
+    """An entry was to be built with an option it does not take, or without one it needs
+    (raised by the builders, :func:`ehservo.differentiators.build_differentiator` and
+    :func:`ehservo.control.build_controller`; the message names the entry and its options)."""
 
 
 def first_doc_line(obj) -> str:

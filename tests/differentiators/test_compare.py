@@ -9,7 +9,7 @@ from ehservo.differentiators import CentralDifference, Comparison, compare, judg
 from ehservo.differentiators.comparison import (
     MethodRun,
     MethodUnavailable,
-    build_differentiator,
+    build_for_signal,
     run_method,
 )
 
@@ -69,7 +69,7 @@ def test_metrics_keys_for_order_1():
 
 
 def test_build_supplies_or_drops_L():
-    d, order, kw, origin = build_differentiator("central", DT, 2, L=10.0)
+    d, order, kw, origin = build_for_signal("central", DT, 2, L=10.0)
     assert isinstance(d, CentralDifference) and "L" not in kw and origin == ""
     run = run_method("central", np.arange(10.0), DT, 2, L=10.0)
     assert run.note == "L not used"
@@ -89,8 +89,8 @@ def test_build_estimates_L_and_lowers_order(method_registry):
 
     method_registry.register_method("fake_l", NeedsLOrder1)
     with pytest.raises(MethodUnavailable, match="order 1 only"):
-        build_differentiator("fake_l", DT, 2, L_estimate=lambda o: 7.0)
-    d, order, kw, origin = build_differentiator(
+        build_for_signal("fake_l", DT, 2, L_estimate=lambda o: 7.0)
+    d, order, kw, origin = build_for_signal(
         "fake_l", DT, 2, L_estimate=lambda o: 7.0 * o, allow_lower_order=True
     )
     assert order == 1 and kw == {"L": 7.0} and origin == "estimated" and seen["L"] == 7.0

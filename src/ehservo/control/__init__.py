@@ -6,7 +6,8 @@ desired compensation (on-line valve-gain scale and input offset). Each law has a
 scalar kernel for the 1 kHz closed loop and a frozen-dataclass wrapper; see the module
 docstrings for the gains layouts.
 The controllers are registered in :mod:`ehservo.control.registry` (:func:`controller_names`,
-:func:`get_controller`, :func:`register_controller`); their law kernels
+:func:`get_controller`, :func:`register_controller`); :func:`build_controller` turns a name
+(or an object) into a law, for every consumer. Their law kernels
 (``backstepping_u``, ``desired_compensation_u``, ``linear_u``) are reached through
 ``get_controller(name).loop_kind`` and are not part of ``__all__``.
 """
@@ -17,6 +18,7 @@ from .adaptive_robust import (
     AdaptiveRobust,
     adaptive_robust_u,  # noqa: F401 (law kernel, not in __all__)
 )
+from .api import build_controller, controller_of
 from .backstepping import (
     BS_GAINS_LAYOUT,
     DESIGN_V_TANH,
@@ -66,6 +68,8 @@ __all__ = [
     "DesiredCompensation",
     "LinearStateFeedback",
     "backstepping_gains",
+    "build_controller",
+    "controller_of",
     "controller_names",
     "default_poles",
     "desired_compensation_gains",

@@ -394,4 +394,5 @@ class AdaptiveRobust:
 register_controller("adaptive_robust", AdaptiveRobust, loop_kind=adaptive_robust_u,
                     summary="adaptive robust control on desired compensation: on-line R_scale "
                             "and valve-input offset with projection, robust term from the "
-                            "bounds")
+                            "bounds",
+                    c_emitter="ehservo.export._law_arc:adaptive_robust_module")

@@ -261,4 +261,5 @@ class Backstepping:
 
 
 register_controller("backstepping", Backstepping, loop_kind=backstepping_u,
-                    summary="backstepping, eq. (16) with the gains (17) corrected")
+                    summary="backstepping, eq. (16) with the gains (17) corrected",
+                    c_emitter="ehservo.export._law:backstepping_module")

@@ -303,4 +303,5 @@ register_controller("desired_compensation", DesiredCompensation,
                     loop_kind=desired_compensation_u,
                     summary="backstepping with desired compensation: the model's stiffness at "
                             "alpha_1 = v_d - c1 e1, damping along the reference (no positive "
-                            "feedback of the velocity estimate)")
+                            "feedback of the velocity estimate)",
+                    c_emitter="ehservo.export._law:desired_compensation_module")

@@ -263,4 +263,5 @@ class LinearStateFeedback:
 
 register_controller("linear", LinearStateFeedback, builder=LinearStateFeedback.design,
                     loop_kind=linear_u,
-                    summary="linear state feedback, eq. (22) with the sign fixed")
+                    summary="linear state feedback, eq. (22) with the sign fixed",
+                    c_emitter="ehservo.export._law:linear_module")

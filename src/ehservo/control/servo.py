@@ -180,4 +180,5 @@ class Servo:
 
 register_controller("servo", Servo, loop_kind=servo_u,
                     summary="proportional position loop (K = a1 / 2) plus velocity and "
-                            "acceleration feedforward; position sensor only")
+                            "acceleration feedforward; position sensor only",
+                    c_emitter="ehservo.export._law:servo_module")

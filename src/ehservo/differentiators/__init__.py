@@ -4,7 +4,8 @@ Every class has the same interface (:class:`~ehservo.differentiators.Differentia
 ``step(x_k)`` for a real-time loop, ``run(x, state=None, return_state=False)`` over arrays,
 ``reset()``; column j of every result is the j-th derivative estimate. The methods are
 registered in :mod:`ehservo.differentiators.registry` (:func:`method_names`,
-:func:`get_method`, :func:`register_method`):
+:func:`get_method`, :func:`register_method`); :func:`build_differentiator` turns a name (or
+an object) into a differentiator, for every consumer:
 
 - :class:`ARD`: the paper's adaptive robust differentiator (f, f', f''), needs no L.
 - :class:`Levant`: Levant's fixed-gain arbitrary-order differentiator, needs L.
@@ -18,7 +19,7 @@ registered in :mod:`ehservo.differentiators.registry` (:func:`method_names`,
 (:mod:`ehservo.differentiators.judges`).
 """
 from ._base import Differentiator, DifferentiatorState, DivergedError
-from .api import differentiate, make_differentiator
+from .api import build_differentiator, differentiate, make_differentiator, method_of
 from .ard import ARD, ARDParams
 from .auto import AutoKalman, AutoKalmanParams
 from .central import CentralDifference
@@ -46,11 +47,13 @@ __all__ = [
     "MethodRun",
     "SkippedMethod",
     "SuperTwisting",
+    "build_differentiator",
     "compare",
     "differentiate",
     "get_method",
     "make_differentiator",
     "method_names",
+    "method_of",
     "register_method",
     "unregister_method",
 ]

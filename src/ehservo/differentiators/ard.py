@@ -250,7 +250,8 @@ SPREAD_MIN = 1e-130
 
 @register_method("ard", max_order=2, loop_kind=ard_step,
                  options=("params", *ARDParams.__dataclass_fields__),
-                 summary="the paper's adaptive robust differentiator (f, f', f''), needs no L")
+                 summary="the paper's adaptive robust differentiator (f, f', f''), needs no L",
+                 c_emitter="ehservo.export._ard_c:ard_module")
 class ARD(Differentiator):
     """Adaptive robust differentiator of the paper (eqs. (2)-(6)): f, f', f'' without L.
 

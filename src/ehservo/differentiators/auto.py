@@ -196,7 +196,7 @@ class AutoKalmanParams:
 
 @register_method("auto", max_order=2, loop_kind=auto_step, options=tuple(
     AutoKalmanParams.__dataclass_fields__), summary="self-tuning bank of Kalman filters "
-    "(needs nothing)")
+    "(needs nothing)", c_emitter="ehservo.export._auto_c:auto_module")
 class AutoKalman(Differentiator):
     """Tuning-free differentiator: a self-selecting bank of Kalman filters (f, f', f'').
 

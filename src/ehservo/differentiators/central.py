@@ -12,7 +12,8 @@ __all__ = ["CentralDifference"]
 
 
 @register_method("central", aliases=("classic",), max_order=2, loop_kind=central_step,
-                 summary="the classic scheme of eq. (23), cascaded for order 2")
+                 summary="the classic scheme of eq. (23), cascaded for order 2",
+                 c_emitter="ehservo.export._diff:central_module")
 class CentralDifference(Differentiator):
     """Classic finite difference of the paper, eq. (23): ``(x[k] - x[k-2]) / (2 Te)``.
 

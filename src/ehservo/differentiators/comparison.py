@@ -21,6 +21,7 @@ import numpy as np
 
 from ..checks import check_dt, check_integer
 from ._base import check_signal
+from .api import build_differentiator
 from .judges import (
     DEFAULT_REF_WINDOW,
     estimate_L,
@@ -35,7 +36,7 @@ __all__ = [
     "MethodRun",
     "MethodUnavailable",
     "SkippedMethod",
-    "build_differentiator",
+    "build_for_signal",
     "compare",
     "run_method",
 ]
@@ -221,7 +222,7 @@ class Comparison:
                               ax=ax)
 
 
-def build_differentiator(
+def build_for_signal(
     method: str,
     dt: float,
     order: int,
@@ -231,7 +232,8 @@ def build_differentiator(
     opts: dict | None = None,
     allow_lower_order: bool = False,
 ):
-    """Construct a registered method, supplying ``L`` when it needs one.
+    """Construct a registered method for one signal (through
+    :func:`~ehservo.differentiators.build_differentiator`), supplying ``L`` when it needs one.
 
     The options tried, in turn: with a user ``L``: ``{**opts, L}`` then ``opts`` (for methods
     without L); without: for methods that need L (``MethodInfo.needs_L``) the estimated
@@ -296,7 +298,7 @@ def build_differentiator(
             if origin:
                 kw["L"] = value
             try:
-                return info.build(dt, o, **kw), o, kw, origin
+                return build_differentiator(info.name, dt=dt, order=o, **kw), o, kw, origin
             except (TypeError, ValueError) as exc:
                 reasons.append(str(exc))
     uniq = list(dict.fromkeys(reasons))
@@ -304,7 +306,7 @@ def build_differentiator(
 
 
 def run_method(method: str, x: np.ndarray, dt: float, order: int, **kwargs) -> MethodRun:
-    """Build a method (see :func:`build_differentiator`) and run it on ``x``.
+    """Build a method (see :func:`build_for_signal`) and run it on ``x``.
 
     Parameters
     ----------
@@ -317,7 +319,7 @@ def run_method(method: str, x: np.ndarray, dt: float, order: int, **kwargs) -> M
     order : int
         Highest derivative wanted.
     **kwargs
-        The keyword arguments of :func:`build_differentiator` (``L``, ``L_estimate``,
+        The keyword arguments of :func:`build_for_signal` (``L``, ``L_estimate``,
         ``opts``, ``allow_lower_order``).
 
     Returns
@@ -331,7 +333,7 @@ def run_method(method: str, x: np.ndarray, dt: float, order: int, **kwargs) -> M
         If it cannot be built, ``x`` is shorter than the method's ``min_samples``, or its
         estimates diverge (overflow) on this signal.
     """
-    d, o, kw, origin = build_differentiator(method, dt, order, **kwargs)
+    d, o, kw, origin = build_for_signal(method, dt, order, **kwargs)
     name = get_method(method).name
     need = int(getattr(d, "min_samples", 1))
     if x.shape[0] < need:

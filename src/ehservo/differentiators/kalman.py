@@ -111,7 +111,8 @@ def diffuse_gains(n: int, rho: float, k_ss: np.ndarray, max_rows: int = 200_000)
 
 
 @register_method("kalman", loop_kind=kalman_step, options=("q", "r", "model_order"),
-                 summary="Kalman filter on an integrated-Wiener model (needs q, r)")
+                 summary="Kalman filter on an integrated-Wiener model (needs q, r)",
+                 c_emitter="ehservo.export._kalman_c:kalman_module")
 class Kalman(Differentiator):
     """Kalman differentiator addressed the registry's way: by the highest derivative wanted.
 

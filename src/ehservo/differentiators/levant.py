@@ -44,7 +44,8 @@ def levant_effective_gains(L: float, order: int, gains) -> np.ndarray:
 
 
 @register_method("levant", needs_L=True, loop_kind=levant_step,
-                 summary="Levant's fixed-gain arbitrary-order differentiator, needs L")
+                 summary="Levant's fixed-gain arbitrary-order differentiator, needs L",
+                 c_emitter="ehservo.export._diff:levant_module")
 class Levant(Differentiator):
     """Levant's fixed-gain robust exact differentiator of order n (Levant 2003).
 

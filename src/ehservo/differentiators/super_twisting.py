@@ -12,7 +12,8 @@ __all__ = ["SuperTwisting"]
 
 
 @register_method("super_twisting", max_order=1, needs_L=True,
-                 summary="first-order super-twisting differentiator, needs L")
+                 summary="first-order super-twisting differentiator, needs L",
+                 c_emitter="ehservo.export._diff:super_twisting_module")
 class SuperTwisting(Differentiator):
     """First-order robust exact differentiator by the super-twisting algorithm.
 

@@ -11,16 +11,13 @@ the C ``init()`` exactly as the Python constructors compute them.
 
 from __future__ import annotations
 
-from ..differentiators import ARD, CentralDifference, Levant, SuperTwisting
-from ..differentiators.auto import AutoKalman
-from ..differentiators.kalman import Kalman
-from ._ard_c import ard_module
-from ._auto_c import auto_module
-from ._common import CField, CModule
+from ..differentiators import CentralDifference, Levant, SuperTwisting
+from ._common import CField
 from ._diff_base import assemble
-from ._kalman_c import kalman_module
 
-__all__ = ["differentiator_module"]
+#: the emitters of the registry entries (``MethodInfo.c_emitter``: ``emitter(d, precision,
+#: meta) -> CModule``); ard, kalman and auto are in _ard_c, _kalman_c and _auto_c
+__all__ = ["central_module", "levant_module", "super_twisting_module"]
 
 
 # ------------------------------------------------------------------ Levant / super-twisting
@@ -101,7 +98,7 @@ def _levant_like(name, n, params, derive, checks, doc, precision, meta):
                      precision, meta)
 
 
-def _levant(d: Levant, precision, meta):
+def levant_module(d: Levant, precision, meta):
     n = d.order
     params = [CField("dt", d.dt, "sampling period [s], > 0"),
               CField("L", d.L, f"Lipschitz constant of f^({n}): bound on |f^({n + 1})| "
@@ -135,7 +132,7 @@ def _levant(d: Levant, precision, meta):
     return _levant_like("levant", n, params, derive, checks, doc, precision, meta)
 
 
-def _super_twisting(d: SuperTwisting, precision, meta):
+def super_twisting_module(d: SuperTwisting, precision, meta):
     params = [CField("dt", d.dt, "sampling period [s], > 0"),
               CField("L", d.L, "bound on |f''| [U/s^2], > 0"),
               CField("lambda_", d.lambda_, "gain of the root term (Levant: 1.5), > 0"),
@@ -156,7 +153,7 @@ def _super_twisting(d: SuperTwisting, precision, meta):
 
 
 # ------------------------------------------------------------------------------ central ----
-def _central(d: CentralDifference, precision, meta):
+def central_module(d: CentralDifference, precision, meta):
     params = [CField("dt", d.dt, "sampling period Te [s], > 0")]
     checks = """    if (!(isfinite(p->dt) && p->dt > RL(0.0))) {
         return "dt must be a finite sampling period > 0 s";
@@ -191,27 +188,3 @@ def _central(d: CentralDifference, precision, meta):
            "Mirrors ehservo.differentiators.CentralDifference (central.py).")
     return assemble("central", doc, d.order + 1, params, consts, vars_, checks, "", "", step,
                      precision, meta)
-
-
-def differentiator_module(d, precision: str, meta: dict) -> CModule:
-    """The C module of a differentiator object (ARD, Levant, SuperTwisting, CentralDifference,
-    Kalman, AutoKalman).
-
-    Raises
-    ------
-    NotImplementedError
-        for a class without a C template.
-    """
-    if isinstance(d, ARD):
-        return ard_module(d, precision, meta)
-    if isinstance(d, SuperTwisting):
-        return _super_twisting(d, precision, meta)
-    if isinstance(d, Levant):
-        return _levant(d, precision, meta)
-    if isinstance(d, CentralDifference):
-        return _central(d, precision, meta)
-    if isinstance(d, Kalman):
-        return kalman_module(d, precision, meta)
-    if isinstance(d, AutoKalman):
-        return auto_module(d, precision, meta)
-    raise NotImplementedError(f"no C template for {type(d).__name__}")

@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import fields
 
 from ..control import (
-    AdaptiveRobust,
     Backstepping,
     DesiredCompensation,
     LinearStateFeedback,
@@ -33,7 +32,10 @@ from ._common import (
     struct_fields,
 )
 
-__all__ = ["law_module", "LAW_INPUTS"]
+#: the emitters of the registry entries (``ControllerInfo.c_emitter``: ``emitter(law,
+#: precision, meta) -> CModule``); adaptive_robust is in _law_arc
+__all__ = ["LAW_INPUTS", "backstepping_module", "desired_compensation_module", "linear_module",
+           "servo_module"]
 
 #: inputs of every exported law, in the order of the C function and of a main.c input line
 LAW_INPUTS = ("y_d", "v_d", "a_d", "j_d", "y", "v_hat", "a_hat", "p1", "p2", "pP", "pT")
@@ -324,7 +326,7 @@ _BS_BODY = r"""    const R c1 = p->c1;
     u = w / g3_eff;"""
 
 
-def _backstepping(law: Backstepping, precision, meta):
+def backstepping_module(law: Backstepping, precision, meta):
     params = [CField("c1", law.c1, "error-system gain c1 of eq. (18) [1/s], > 0"),
               CField("c2", law.c2, "error-system gain c2 [1/s], > 0"),
               CField("c3", law.c3, "error-system gain c3 [1/s], > 0"),
@@ -350,7 +352,7 @@ def _wrap(text, indent, width=86):
                                               break_on_hyphens=False))
 
 
-def _linear(law: LinearStateFeedback, precision, meta):
+def linear_module(law: LinearStateFeedback, precision, meta):
     mode = {"paper": 0, "tracking": 1}[law.mode]
     params = [CField("u_e", law.u_e, "equilibrium input [-], |u_e| <= 1"),
               CField("K_y", law.K_y, "position gain [1/m], > 0"),
@@ -440,7 +442,7 @@ static R hydraulic_stiffness(const P *p, R y)
 """
 
 
-def _desired_compensation(law: DesiredCompensation, precision, meta):
+def desired_compensation_module(law: DesiredCompensation, precision, meta):
     params = [CField("c1", law.c1, "error-system gain of e1 [1/s], > 0"),
               CField("c2", law.c2, "error-system gain of e2 [1/s], > 0"),
               CField("c3", law.c3, "error-system gain of e3 [1/s], > 0"),
@@ -458,7 +460,7 @@ def _desired_compensation(law: DesiredCompensation, precision, meta):
                      precision, meta, _unused_note(law.model))
 
 
-def _servo(law: Servo, precision, meta):
+def servo_module(law: Servo, precision, meta):
     params = [CField("K", law.K, "position-loop gain [1/s], > 0"),
               CField("K_vu", law.K_vu, "valve velocity gain [m/s per unit u], > 0"),
               CField("T_ff", law.T_ff, "acceleration-feedforward time [s], >= 0"),
@@ -496,32 +498,3 @@ def _servo(law: Servo, precision, meta):
            "Mirrors ehservo.control.servo.servo_u operation by operation; the estimates and\n"
            "pressures are accepted for a common signature and not used.")
     return _assemble("servo", doc, params, checks, "", body, precision, meta)
-
-
-def law_module(law, precision: str, meta: dict) -> CModule:
-    """The C module of a control-law object (Backstepping, LinearStateFeedback,
-    DesiredCompensation, Servo, AdaptiveRobust).
-
-    Raises
-    ------
-    NotImplementedError
-        for a law without a C template, or a law with integral action (k_i > 0: the
-        exported laws are pure functions; integral action has no C template yet).
-    """
-    if getattr(law, "k_i", 0.0):
-        raise NotImplementedError(
-            f"no C template for {type(law).__name__} with integral action (k_i = {law.k_i}); "
-            "export it with k_i = 0")
-    if isinstance(law, Servo):
-        return _servo(law, precision, meta)
-    if isinstance(law, AdaptiveRobust):
-        from ._law_arc import adaptive_robust_module
-
-        return adaptive_robust_module(law, precision, meta)
-    if isinstance(law, Backstepping):
-        return _backstepping(law, precision, meta)
-    if isinstance(law, LinearStateFeedback):
-        return _linear(law, precision, meta)
-    if isinstance(law, DesiredCompensation):
-        return _desired_compensation(law, precision, meta)
-    raise NotImplementedError(f"no C template for {type(law).__name__}")

@@ -14,40 +14,38 @@ from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
 from ..checks import check_dt
-from ..control import (
-    AdaptiveRobust,
-    Backstepping,
-    DesiredCompensation,
-    LinearStateFeedback,
-    Servo,
-    design_params,
-)
+from ..control import build_controller, controller_of, design_params
 from ..control.registry import controllers, get_controller
-from ..differentiators import ARD, CentralDifference, Differentiator, Levant, SuperTwisting
+from ..differentiators import (
+    ARD,
+    CentralDifference,
+    Differentiator,
+    Levant,
+    SuperTwisting,
+    build_differentiator,
+    method_of,
+)
 from ..differentiators.auto import AutoKalman
 from ..differentiators.kalman import Kalman
 from ..differentiators.registry import get_method, methods
 from ..plant import BenchParams
+from ..registry import OptionError
 from ._common import PRECISIONS, CModule, write_module
-from ._diff import differentiator_module
-from ._law import LAW_INPUTS, law_module
+from ._law import LAW_INPUTS
 
 __all__ = ["EXPORT_METHODS", "EXPORT_CONTROLLERS", "ExportResult", "exportable_methods",
            "exportable_controllers", "generate_c", "export_c", "LAW_INPUTS"]
 
-#: classes with a C template (ehservo.export._diff / _law)
-_DIFF_CLASSES = (ARD, Levant, SuperTwisting, CentralDifference, Kalman, AutoKalman)
-_LAW_CLASSES = (Backstepping, LinearStateFeedback, DesiredCompensation, Servo, AdaptiveRobust)
-
-
 def exportable_methods() -> list[str]:
-    """Registered differentiation methods whose class has a C template, in registry order."""
-    return [m.name for m in methods() if issubclass(m.cls, _DIFF_CLASSES)]
+    """Registered differentiation methods with a C template (``MethodInfo.c_emitter``), in
+    registry order."""
+    return [m.name for m in methods() if m.c_emitter is not None]
 
 
 def exportable_controllers() -> list[str]:
-    """Registered controllers whose class has a C template, in registry order."""
-    return [c.name for c in controllers() if issubclass(c.cls, _LAW_CLASSES)]
+    """Registered controllers with a C template (``ControllerInfo.c_emitter``), in registry
+    order."""
+    return [c.name for c in controllers() if c.c_emitter is not None]
 
 
 #: names for ``--method`` / ``--controller`` (registered, with a C template)
@@ -111,14 +109,17 @@ def _info(name, lookup, choices, what):
 
 
 def _build_differentiator(method, dt, order, L, options):
+    """(object, registry entry) of the differentiator to export, through
+    :func:`~ehservo.differentiators.build_differentiator`."""
     if isinstance(method, Differentiator):
-        if not isinstance(method, _DIFF_CLASSES):
+        info = method_of(method)
+        if info is None or info.c_emitter is None:
             raise ValueError(f"no C export for {type(method).__name__} (exportable: "
-                             f"{', '.join(EXPORT_METHODS)})")
+                             f"{', '.join(exportable_methods())})")
         if options or L is not None:
             raise ValueError("give options either in the differentiator object or as "
                              "L= / options=, not both")
-        return method
+        return build_differentiator(method, order=None), info
     info = _info(method, get_method, exportable_methods(), "method")
     dt = check_dt(dt)
     opts = dict(options or {})
@@ -127,13 +128,9 @@ def _build_differentiator(method, dt, order, L, options):
             raise ValueError(f"L is an option of the methods that need it, not of "
                              f"{info.name!r}")
         opts["L"] = L
-    n = (info.max_order or 2) if order is None else order
     if info.name == "auto" and "members" in opts:
         opts["members"] = _member_indices(opts["members"])
-    try:
-        return info.build(dt, n, **opts)
-    except TypeError as exc:  # an option the class does not take
-        raise ValueError(f"bad option for method {info.name!r}: {exc}") from None
+    return build_differentiator(info.name, dt=dt, order=order, **opts), info
 
 
 def _member_indices(value) -> tuple:
@@ -156,11 +153,18 @@ def _member_indices(value) -> tuple:
 
 
 def _build_law(controller, options):
-    if isinstance(controller, _LAW_CLASSES):
+    """(object, registry entry) of the law to export, through
+    :func:`~ehservo.control.build_controller`; ``options`` may hold fields of the design
+    model's BenchParams (applied on top of :func:`~ehservo.control.design_params`)."""
+    if not isinstance(controller, str):
+        info = controller_of(controller)
+        if info is None or info.c_emitter is None:
+            raise ValueError(f"no C export for {type(controller).__name__} (exportable: "
+                             f"{', '.join(exportable_controllers())})")
         if options:
             raise ValueError("give options either in the controller object or as options=, "
                              "not both")
-        return controller
+        return build_controller(controller), info
     info = _info(controller, get_controller, exportable_controllers(), "controller")
     opts = dict(options or {})
     model_names = {f.name for f in fields(BenchParams)}
@@ -168,11 +172,10 @@ def _build_law(controller, options):
     model = design_params()
     if model_over:
         model = replace(model, **model_over)  # validated by BenchParams.__post_init__
-    bad = set(opts) - set(info.options)
-    if bad:
-        raise ValueError(f"unknown {info.name} option(s) {sorted(bad)}; valid: "
-                         f"{sorted(info.options)} and the design model's BenchParams fields")
-    return info.build(model, **opts)
+    try:
+        return build_controller(info.name, model=model, **opts), info
+    except OptionError as exc:
+        raise OptionError(f"{exc} and the design model's BenchParams fields") from None
 
 
 def _describe(obj) -> dict:
@@ -248,11 +251,15 @@ def generate_c(*, method=None, controller=None, dt: float = 1e-3, order: int | N
     if command is not None and not isinstance(command, str):
         raise TypeError(f"command must be a str, got {type(command).__name__} {command!r}")
     if method is not None:
-        obj = _build_differentiator(method, dt, order, L, options)
+        obj, info = _build_differentiator(method, dt, order, L, options)
         label = method if isinstance(method, str) else type(obj).__name__
         flag = f"--method {label}"
     else:
-        obj = _build_law(controller, options)
+        obj, info = _build_law(controller, options)
+        if getattr(obj, "k_i", 0.0):
+            raise NotImplementedError(
+                f"no C template for {type(obj).__name__} with integral action (k_i = "
+                f"{obj.k_i}); export it with k_i = 0")
         label = controller if isinstance(controller, str) else type(obj).__name__
         flag = f"--controller {label}"
     if command is None:
@@ -270,9 +277,7 @@ def generate_c(*, method=None, controller=None, dt: float = 1e-3, order: int | N
         parts += ["--out", "DIR"]
         command = shlex.join(parts)
     meta = {"command": command, "precision": precision, "options": _describe(obj)}
-    if method is not None:
-        return differentiator_module(obj, precision, meta)
-    return law_module(obj, precision, meta)
+    return info.emitter()(obj, precision, meta)  # the entry's C template
 
 
 def export_c(out, *, method=None, controller=None, dt: float = 1e-3, order: int | None = None,

@@ -17,14 +17,16 @@ At each tick t_k = k dt (1 kHz on the bench):
 
 from __future__ import annotations
 
+import inspect
+import linecache
 from enum import IntEnum
 
 import numpy as np
 from numba import njit
 
-from ..control import get_controller
 from ..control.integral import integral_u
-from ..differentiators import get_method
+from ..control.registry import CONTROLLER_ORDER, ControllerInfo, controller_names, get_controller
+from ..differentiators.registry import METHOD_ORDER, get_method, method_names
 from ..plant.hydraulics import spool_play
 from ..plant.integrate import advance_from
 from ..plant.model import X, rhs_scalar
@@ -32,20 +34,8 @@ from ..plant.params import I_PP, I_PT
 from ..plant.sensors import SN
 from ..plant.sensors import adc_quantise_levels as _adc_levels
 
-# the compiled kernels, taken from the registries (numba freezes them as globals)
-ard_step = get_method("ard").loop_kind
-levant_step = get_method("levant").loop_kind
-central_step = get_method("central").loop_kind
-kalman_step = get_method("kalman").loop_kind
-auto_step = get_method("auto").loop_kind
-backstepping_u = get_controller("backstepping").loop_kind
-linear_u = get_controller("linear").loop_kind
-desired_compensation_u = get_controller("desired_compensation").loop_kind
-servo_u = get_controller("servo").loop_kind
-adaptive_robust_u = get_controller("adaptive_robust").loop_kind
-
 __all__ = ["DIFF_EXACT", "LOOP_CTRL_KERNELS", "LOOP_DIFF_KERNELS", "REC_COLUMNS", "closed_loop",
-           "control_u", "diff_step"]
+           "control_u", "diff_step", "loop_code"]
 
 #: columns of the record array written by :func:`closed_loop`
 REC_COLUMNS = ("y", "v", "a", "p1", "p2", "y_meas", "p1_meas", "p2_meas", "y_hat", "v_hat",
@@ -53,19 +43,101 @@ REC_COLUMNS = ("y", "v", "a", "p1", "p2", "y_meas", "p1_meas", "p2_meas", "y_hat
 #: index of each record column (``rec[k, R.y_hat]``), generated from REC_COLUMNS
 R = IntEnum("R", REC_COLUMNS, start=0)
 
-#: the differentiator step kernels :func:`diff_step` dispatches to; the index of a kernel is
-#: its branch number (the registry's ``MethodInfo.loop_kind`` is looked up here, so the
-#: name -> integer table of the compiled boundary is derived from the registry)
-LOOP_DIFF_KERNELS = (ard_step, levant_step, central_step, kalman_step, auto_step)
+
+def _kernel_table(order, lookup) -> tuple:
+    """The compiled kernels of the built-in entries, in the registry's explicit order (a
+    kernel shared by two entries once)."""
+    kernels = (lookup(name).loop_kind for name in order)
+    return tuple(dict.fromkeys(k for k in kernels if k is not None))
+
+
+#: the differentiator step kernels :func:`diff_step` dispatches to, index = branch number:
+#: the built-in methods' ``MethodInfo.loop_kind`` in the registry's order (``METHOD_ORDER``),
+#: the one table of the compiled boundary's name -> integer codes (:func:`loop_code`)
+LOOP_DIFF_KERNELS = _kernel_table(METHOD_ORDER, get_method)
 #: code of the "exact" oracle (the plant's true y, v, a; a study tool, not a registered method)
 DIFF_EXACT = -1
-#: the control-law kernels :func:`control_u` dispatches to (index = branch number)
-LOOP_CTRL_KERNELS = (backstepping_u, linear_u, desired_compensation_u, servo_u,
-                     adaptive_robust_u)
+#: the control-law kernels :func:`control_u` dispatches to (index = branch number): the
+#: built-in controllers' ``ControllerInfo.loop_kind`` in ``CONTROLLER_ORDER``
+LOOP_CTRL_KERNELS = _kernel_table(CONTROLLER_ORDER, get_controller)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def diff_step(kind, state, ym, params, z, y, v, a):
+def loop_code(info) -> int:
+    """Branch number of a registry entry (method or controller) in its compiled dispatcher:
+    the index of its ``loop_kind`` in :data:`LOOP_DIFF_KERNELS` or :data:`LOOP_CTRL_KERNELS`.
+
+    Parameters
+    ----------
+    info : MethodInfo or ControllerInfo
+        The registry entry.
+
+    Returns
+    -------
+    int
+        The branch number.
+
+    Raises
+    ------
+    ValueError
+        If the entry has no compiled kernel, or its kernel has no branch in the dispatcher
+        (a kernel first registered at run time: the dispatcher is compiled from the
+        built-in entries), naming it.
+    """
+    if isinstance(info, ControllerInfo):
+        table, what, kernel, where = LOOP_CTRL_KERNELS, "controller", "law kernel", "control_u"
+        none = (f"controller {info.name!r} has no compiled law kernel for the closed loop; "
+                f"choose from {controller_names(loop=True)}")
+    else:
+        table, what, kernel, where = LOOP_DIFF_KERNELS, "differentiator", "step kernel", \
+            "diff_step"
+        none = (f"differentiator {info.name!r} has no compiled closed-loop kernel; choose "
+                f"from {method_names(loop=True)} or 'exact'")
+    if info.loop_kind is None:
+        raise ValueError(none)
+    for i, k in enumerate(table):
+        if k is info.loop_kind:
+            return i
+    raise ValueError(f"{what} {info.name!r}: its {kernel} is not wired into the compiled "
+                     f"dispatcher (ehservo.simulation._kernels.{where}, made from the "
+                     "built-in entries of the registry's explicit order)")
+
+
+def _dispatcher(name: str, params: tuple, kernels: tuple, doc: str, *, returns: bool,
+                otherwise=None):
+    """Compile ``name(kind, *params)``: branch ``kind == i`` calls ``kernels[i]`` with the
+    arguments its Python signature names (each must be one of ``params``), and returns its
+    value if ``returns``. ``otherwise``: the body of the final ``else`` (statements on
+    ``params``); None: the last kernel is the ``else``. The source is generated from the
+    table once, here (``inspect.getsource`` shows it)."""
+    calls = []
+    for k in kernels:
+        args = list(inspect.signature(k.py_func).parameters)
+        unknown = [a for a in args if a not in params]
+        if unknown:
+            raise TypeError(f"kernel {k.py_func.__qualname__} takes {unknown}, which "
+                            f"{name} does not have (its arguments: {params})")
+        calls.append(f"{'return ' if returns else ''}_k{len(calls)}({', '.join(args)})")
+    if otherwise is None:
+        *calls, otherwise = calls
+    lines = [f"def {name}(kind, {', '.join(params)}):"]
+    for i, call in enumerate(calls):
+        lines += [f"    {'if' if i == 0 else 'elif'} kind == {i}:", f"        {call}"]
+    lines += ["    else:", f"        {otherwise}"]
+    src = "\n".join(lines) + "\n"
+    filename = f"<ehservo.simulation._kernels.{name}>"
+    linecache.cache[filename] = (len(src), None, src.splitlines(True), filename)
+    env = {f"_k{i}": k for i, k in enumerate(kernels)}
+    exec(compile(src, filename, "exec"), env)  # noqa: S102 - source made above from the table
+    fn = env[name]
+    fn.__doc__ = doc
+    fn.__module__ = __name__
+    return njit(inline="always", error_model="numpy")(fn)
+
+
+#: ``diff_step(kind, state, xk, params, out, y_true, v_true, a_true)``
+diff_step = _dispatcher(
+    "diff_step", ("state", "xk", "params", "out", "y_true", "v_true", "a_true"),
+    LOOP_DIFF_KERNELS,
     """One differentiator sample in the loop: branch ``kind`` of :data:`LOOP_DIFF_KERNELS`.
 
     Parameters
@@ -74,71 +146,51 @@ def diff_step(kind, state, ym, params, z, y, v, a):
         Index into :data:`LOOP_DIFF_KERNELS`, or :data:`DIFF_EXACT`.
     state : numpy.ndarray, shape (S,)
         The differentiator's state, updated in place.
-    ym : float
+    xk : float
         Measured position [m].
     params : numpy.ndarray
         The differentiator's parameter array.
-    z : numpy.ndarray, shape (3,)
+    out : numpy.ndarray, shape (3,)
         Receives the estimates y_hat [m], v_hat [m/s], a_hat [m/s^2].
-    y : float
+    y_true : float
         True position [m] (used by the oracle only).
-    v : float
+    v_true : float
         True velocity [m/s] (oracle only).
-    a : float
+    a_true : float
         True acceleration [m/s^2] (oracle only).
-    """
-    if kind == 0:
-        ard_step(state, ym, params, z)
-    elif kind == 1:
-        levant_step(state, ym, params, z)
-    elif kind == 2:
-        central_step(state, ym, params, z)
-    elif kind == 3:
-        kalman_step(state, ym, params, z)
-    elif kind == 4:
-        auto_step(state, ym, params, z)
-    else:  # "exact": the plant's true state (a study oracle, not a sensor)
-        z[0] = y
-        z[1] = v
-        z[2] = a
+    """, returns=False,
+    # "exact" (DIFF_EXACT): the plant's true state (a study oracle, not a sensor)
+    otherwise="out[0] = y_true; out[1] = v_true; out[2] = a_true")
 
-
-@njit(cache=True, inline="always", error_model="numpy")
-def control_u(kind, yd, vd, ad, jd, ym, v_hat, a_hat, p1m, p2m, pPm, pTm, gains, pm, cstate,
-              dt):
-    """The control law in the loop: branch ``kind`` of :data:`LOOP_CTRL_KERNELS`.
+#: ``control_u(kind, yd, vd, ad, jd, y, v, a, p1, p2, pP, pT, gains, pm, state, dt)``
+control_u = _dispatcher(
+    "control_u", ("yd", "vd", "ad", "jd", "y", "v", "a", "p1", "p2", "pP", "pT", "gains", "pm",
+                  "state", "dt"),
+    LOOP_CTRL_KERNELS,
+    """The control law in the loop: branch ``kind`` of :data:`LOOP_CTRL_KERNELS` (each law
+    gets the arguments its kernel's signature names).
 
     Parameters
     ----------
     kind : int
         Index into :data:`LOOP_CTRL_KERNELS`.
-    yd : float
-        Desired position [m].
-    vd : float
-        Desired velocity [m/s].
-    ad : float
-        Desired acceleration [m/s^2].
-    jd : float
-        Desired jerk [m/s^3].
-    ym : float
+    yd, vd, ad, jd : float
+        Desired position [m], velocity [m/s], acceleration [m/s^2], jerk [m/s^3].
+    y : float
         Measured position [m].
-    v_hat : float
+    v : float
         Estimated velocity [m/s].
-    a_hat : float
+    a : float
         Estimated acceleration [m/s^2].
-    p1m : float
-        Measured chamber-1 pressure [Pa].
-    p2m : float
-        Measured chamber-2 pressure [Pa].
-    pPm : float
-        Measured supply pressure [Pa].
-    pTm : float
-        Measured tank pressure [Pa].
+    p1, p2 : float
+        Measured chamber pressures [Pa].
+    pP, pT : float
+        Measured supply and tank pressures [Pa].
     gains : numpy.ndarray
         The law's gain array.
     pm : numpy.ndarray
         The design-model parameter array.
-    cstate : numpy.ndarray
+    state : numpy.ndarray
         The law's state (the adaptive law's estimates), updated in place.
     dt : float
         Control period [s].
@@ -147,18 +199,7 @@ def control_u(kind, yd, vd, ad, jd, ym, v_hat, a_hat, p1m, p2m, pPm, pTm, gains,
     -------
     float
         u in [-1, 1].
-    """
-    if kind == 0:
-        return backstepping_u(yd, vd, ad, jd, ym, v_hat, a_hat, p1m, p2m, pPm, pTm, gains, pm)
-    if kind == 2:
-        return desired_compensation_u(yd, vd, ad, jd, ym, v_hat, a_hat, p1m, p2m, pPm, pTm,
-                                      gains, pm)
-    if kind == 3:
-        return servo_u(yd, vd, ad, jd, ym, gains)
-    if kind == 4:
-        return adaptive_robust_u(yd, vd, ad, jd, ym, v_hat, a_hat, p1m, p2m, pPm, pTm, gains,
-                                 pm, cstate, dt)
-    return linear_u(yd, vd, ad, jd, ym, v_hat, a_hat, gains)
+    """, returns=True)
 
 
 @njit(cache=True, error_model="numpy", nogil=True)

@@ -17,12 +17,10 @@ from ..checks import (
     check_state_vector,
 )
 from ..control import get_controller
-from ..differentiators import Differentiator, get_method, method_names
-from ..differentiators.registry import methods
 from ..plant import N_STATES, BenchParams, SensorParams, Sensors, rest_state
 from ..plant.integrate import DEFAULT_SUBSTEPS
 from . import controllers as _ctrl
-from ._kernels import DIFF_EXACT, LOOP_DIFF_KERNELS, REC_COLUMNS
+from ._kernels import DIFF_EXACT, REC_COLUMNS
 from ._kernels import closed_loop as _closed_loop_kernel
 from .faults import estimator_fault
 from .health import health_metrics
@@ -31,67 +29,10 @@ from .result import SimulationResult
 
 __all__ = ["simulate"]
 
-_L_HINT = "differentiator_options={'L': ...}, a bound on |y'''| [m/s^3]"
-
-
-def _loop_code(info) -> int:
-    """Branch number of a registered method in the compiled dispatcher (from the registry's
-    ``loop_kind``); refuses a method without one, naming it."""
-    if info.loop_kind is not None:
-        for i, k in enumerate(LOOP_DIFF_KERNELS):
-            if k is info.loop_kind:
-                return i
-        raise ValueError(f"differentiator {info.name!r}: its step kernel is not wired into "
-                         "the compiled dispatcher (ehservo.simulation._kernels.diff_step)")
-    raise ValueError(f"differentiator {info.name!r} has no compiled closed-loop kernel; "
-                     f"choose from {method_names(loop=True)} or 'exact'")
-
-
-def _info_of(d):
-    """Registry entry of a differentiator object (its exact class first, then a base)."""
-    for exact in (True, False):
-        for m in methods():
-            if (type(d) is m.cls) if exact else isinstance(d, m.cls):
-                return m
-    raise ValueError(f"{type(d).__name__} is not a registered differentiation method and "
-                     "has no compiled closed-loop kernel")
-
-
 def _is_auto(d) -> bool:
     from ..differentiators import AutoKalman
 
     return isinstance(d, AutoKalman)
-
-
-def _make_differentiator(spec, dt, options):
-    """(differentiator object, loop code) from a name, ``"exact"`` or an object."""
-    if isinstance(spec, str) and spec == "exact":
-        return get_method("central").build(dt, 2), DIFF_EXACT  # state unused
-    if isinstance(spec, Differentiator):
-        d = spec
-        info = _info_of(d)
-        if d.dt != dt:
-            raise ValueError(f"differentiator dt = {d.dt} s differs from the loop's "
-                             f"dt = {dt} s")
-    elif isinstance(spec, str):
-        info = get_method(spec)
-        _loop_code(info)
-        opts = dict(options or {})
-        if info.needs_L and "L" not in opts:
-            raise ValueError(f"differentiator {info.name!r} needs {_L_HINT}")
-        try:
-            d = info.build(dt, 2, **opts)
-        except TypeError as exc:  # a required option missing, or an unknown one
-            raise ValueError(f"differentiator {info.name!r}: {exc}; give them in "
-                             f"differentiator_options (options: {list(info.options)})") from None
-    else:
-        raise TypeError("differentiator must be a method name, 'exact' or a Differentiator, "
-                        f"got {type(spec).__name__} {spec!r}")
-    if d.order < 2:
-        raise ValueError(f"{d!r} estimates no acceleration; the controllers need order 2")
-    if d.order != 2:
-        raise ValueError(f"{d!r}: the differentiator in the loop must have order 2")
-    return d, _loop_code(info)
 
 
 def _interruptible(kernel, *args):
@@ -248,7 +189,7 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
                                                                 dt))
     if getattr(ctrl.law, "dt", dt) != dt:
         raise ValueError(f"controller dt = {ctrl.law.dt} s differs from the loop's dt = {dt} s")
-    diff, dkind = _make_differentiator(differentiator, dt, differentiator_options)
+    diff, dkind = _ctrl.loop_differentiator(differentiator, dt, differentiator_options)
     if duration is None:
         if not hasattr(trajectory, "t_end"):
             raise TypeError(f"trajectory {trajectory!r} has no t_end: give duration")

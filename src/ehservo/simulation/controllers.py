@@ -1,5 +1,7 @@
-"""Build the closed loop's controller from a name or an :mod:`ehservo.control` object, through
-the controller registry (:mod:`ehservo.control.registry`)."""
+"""The closed loop's controller and differentiator, from a name or an object: the builders
+:func:`ehservo.control.build_controller` and
+:func:`ehservo.differentiators.build_differentiator`, plus what the compiled loop needs (the
+branch numbers of :func:`ehservo.simulation._kernels.loop_code`)."""
 
 from __future__ import annotations
 
@@ -7,12 +9,16 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..control import controller_names, design_params, get_controller
-from ..control.registry import ControllerInfo, controllers
+from ..control import build_controller, controller_of, design_params, get_controller
+from ..control.registry import ControllerInfo
+from ..differentiators import Differentiator, build_differentiator, get_method, method_of
 from ..plant import BenchParams
-from ._kernels import LOOP_CTRL_KERNELS
+from ..registry import OptionError
+from ._kernels import DIFF_EXACT, loop_code
 
-__all__ = ["LoopController", "make"]
+__all__ = ["LoopController", "loop_code", "loop_differentiator", "make"]
+
+_L_HINT = "differentiator_options={'L': ...}, a bound on |y'''| [m/s^3]"
 
 
 @dataclass(frozen=True)
@@ -87,35 +93,6 @@ class LoopController:
         return d
 
 
-def loop_code(info: ControllerInfo) -> int:
-    """Branch number of a registered controller in the compiled dispatcher.
-
-    Parameters
-    ----------
-    info : ControllerInfo
-        The registry entry.
-
-    Returns
-    -------
-    int
-        Index of ``info.loop_kind`` in ``LOOP_CTRL_KERNELS``.
-
-    Raises
-    ------
-    ValueError
-        If the controller has no compiled law kernel, or its kernel has no branch in the
-        dispatcher.
-    """
-    if info.loop_kind is None:
-        raise ValueError(f"controller {info.name!r} has no compiled law kernel for the closed "
-                         f"loop; choose from {controller_names(loop=True)}")
-    for i, k in enumerate(LOOP_CTRL_KERNELS):
-        if k is info.loop_kind:
-            return i
-    raise ValueError(f"controller {info.name!r}: its law kernel is not wired into the "
-                     "compiled dispatcher (ehservo.simulation._kernels.control_u)")
-
-
 def make(controller, plant: BenchParams, model_params, options) -> LoopController:
     """The loop's controller.
 
@@ -143,19 +120,75 @@ def make(controller, plant: BenchParams, model_params, options) -> LoopControlle
     opts = dict(options or {})
     if isinstance(controller, str):
         info = get_controller(controller)
-        loop_code(info)
-        law = info.build(model, **opts)
-    else:
-        info = next((c for c in controllers() if isinstance(controller, c.cls)), None)
-        if info is None:
-            raise ValueError(f"unknown controller {controller!r}: use one of "
-                             f"{controller_names()} or an instance of a registered class")
-        loop_code(info)
-        law = controller
-        own = getattr(controller, "model", None)
-        if isinstance(own, BenchParams):
-            if model_params is not None:
-                raise ValueError(f"give the model either as {type(controller).__name__}"
-                                 "(model=...) or as model_params, not both")
-            model = own
+        loop_code(info)  # refused before it is designed
+        return LoopController(info, build_controller(info.name, model=model, **opts), model)
+    own = getattr(controller, "model", None)
+    if isinstance(own, BenchParams):
+        if model_params is not None:
+            raise ValueError(f"give the model either as {type(controller).__name__}"
+                             "(model=...) or as model_params, not both")
+        model = own
+    law = build_controller(controller, **opts)
+    info = controller_of(law)
+    loop_code(info)
     return LoopController(info, law, model)
+
+
+def loop_differentiator(spec, dt: float, options) -> tuple:
+    """The loop's differentiator and its branch number.
+
+    Parameters
+    ----------
+    spec : str or Differentiator
+        A registered method with a compiled loop kernel by name, ``"exact"`` (the plant's
+        true y, v, a: an oracle), or an order-2 differentiator object with this ``dt``.
+    dt : float
+        Control period [s].
+    options : dict or None
+        Keyword options of a method given by name (``differentiator_options``).
+
+    Returns
+    -------
+    tuple
+        The Differentiator (for ``"exact"`` a central difference whose state is unused) and
+        its branch number (:func:`~ehservo.simulation._kernels.loop_code`, or ``DIFF_EXACT``).
+
+    Raises
+    ------
+    TypeError
+        For a ``spec`` that is neither a name nor a Differentiator.
+    ValueError
+        For an unknown method, one without a compiled kernel, a missing or bad option, or an
+        object of another ``dt`` or order, naming it.
+    """
+    opts = dict(options or {})
+    if isinstance(spec, str) and spec == "exact":
+        return build_differentiator("central", dt=dt, order=2), DIFF_EXACT  # state unused
+    if isinstance(spec, str):
+        info = get_method(spec)
+        loop_code(info)  # refused before it is built
+        if info.needs_L and "L" not in opts:
+            raise ValueError(f"differentiator {info.name!r} needs {_L_HINT}")
+        try:
+            d = build_differentiator(info.name, dt=dt, order=2, **opts)
+        except OptionError as exc:
+            raise ValueError(f"differentiator {exc}; give them in differentiator_options") \
+                from None
+    elif not isinstance(spec, Differentiator):
+        raise TypeError("differentiator must be a method name, 'exact' or a Differentiator, "
+                        f"got {type(spec).__name__} {spec!r}")
+    else:
+        if spec.order < 2:
+            raise ValueError(f"{spec!r} estimates no acceleration; the controllers need "
+                             "order 2")
+        if spec.order != 2:
+            raise ValueError(f"{spec!r}: the differentiator in the loop must have order 2")
+        if spec.dt != dt:
+            raise ValueError(f"differentiator dt = {spec.dt} s differs from the loop's "
+                             f"dt = {dt} s")
+        d = build_differentiator(spec, dt=dt, order=2, **opts)
+        info = method_of(d)
+        if info is None:
+            raise ValueError(f"{type(d).__name__} is not a registered differentiation method "
+                             "and has no compiled closed-loop kernel")
+    return d, loop_code(info)
