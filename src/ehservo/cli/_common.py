@@ -3,6 +3,7 @@ the terminal console."""
 
 from __future__ import annotations
 
+import math
 import sys
 
 import click
@@ -12,7 +13,7 @@ import click
 from ..checks import DT_RANGE
 
 __all__ = ["DT_RANGE", "EXIT_BAD_INPUT", "EXIT_DIVERGED", "InputError", "RegistryChoice", "console",
-           "label"]
+           "differentiator_options", "label"]
 
 #: exit status for unusable input (same as click's usage errors)
 EXIT_BAD_INPUT = 2
@@ -79,3 +80,49 @@ class RegistryChoice(click.Choice):
         if name not in self.choices:
             self.fail(f"{value!r} is not one of {list(self.choices)}", param, ctx)
         return name
+
+
+def differentiator_options(method, lipschitz, options=None, *, flag: str, bound: str) -> dict:
+    """A differentiation method's options from the command line: ``options`` with ``--L``
+    as the method's option ``L`` (``--L`` is a spelling of that option, for the methods whose
+    class takes one, :attr:`~ehservo.differentiators.MethodInfo.options`).
+
+    Parameters
+    ----------
+    method : str
+        The registered method (name or alias).
+    lipschitz : float or None
+        The value of ``--L`` [U/s^(order+1)].
+    options : dict, optional
+        The method's other options (``-O``, ``[ard]``...).
+    flag : str
+        The flag that names the method (``--method``, ``--differentiator``).
+    bound : str
+        What L bounds, for the message (e.g. ``"|y'''|, m/s^3"``).
+
+    Returns
+    -------
+    dict
+        The options, with ``L`` when ``--L`` is given.
+
+    Raises
+    ------
+    InputError
+        For ``--L`` with a method that takes no L, a non-finite or non-positive ``--L``, or a
+        method that needs L (:attr:`~ehservo.differentiators.MethodInfo.needs_L`) without it.
+    """
+    from ..differentiators.registry import get_method, methods
+
+    info = get_method(method)
+    opts = dict(options or {})
+    if lipschitz is not None:
+        if "L" not in info.options:
+            users = ", ".join(m.name for m in methods() if "L" in m.options)
+            raise InputError(f"--L: L is an option of {flag} {users} only, not of {flag} "
+                             f"{method} (it would be ignored)")
+        if not (math.isfinite(lipschitz) and lipschitz > 0):
+            raise InputError(f"--L must be a finite number > 0 ({bound}), got {lipschitz}")
+        opts["L"] = lipschitz
+    if info.needs_L and "L" not in opts:
+        raise InputError(f"{flag} {method} needs --L, a bound on {bound}")
+    return opts

@@ -7,11 +7,13 @@ from pathlib import Path
 
 import click
 
-from ..differentiators.registry import get_method
 from ..export import EXPORT_CONTROLLERS, EXPORT_METHODS, LAW_INPUTS, export_c
 from ..io.atomic import OutputPathError
-from ._common import DT_RANGE, InputError, console
+from ._common import DT_RANGE, InputError, console, differentiator_options
 from .diff import _parse_opts
+
+#: what --L bounds (the messages of differentiator_options)
+_L_BOUND = "|f^(order+1)| of the signal (use --method ard if it is unknown)"
 
 __all__ = ["export_c_command"]
 
@@ -85,10 +87,8 @@ def export_c_command(method, controller, dt, order, lipschitz, options, single, 
         dt = 1e-3
     if not DT_RANGE[0] <= dt <= DT_RANGE[1]:
         raise InputError(f"--dt {dt:g} s is outside {DT_RANGE[0]:g} .. {DT_RANGE[1]:g} s")
-    if method is not None and get_method(method).needs_L and lipschitz is None \
-            and "L" not in opts:
-        raise InputError(f"--method {method} needs --L, a bound on |f^(order+1)| of the "
-                         "signal (use --method ard if it is unknown)")
+    if method is not None:
+        differentiator_options(method, lipschitz, opts, flag="--method", bound=_L_BOUND)
     parts = ["ehservo", "export-c"]
     parts += ["--method", method, "--dt", repr(dt)] if method else ["--controller", controller]
     if order is not None:

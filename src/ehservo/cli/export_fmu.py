@@ -9,12 +9,14 @@ from pathlib import Path
 
 import click
 
-from ..differentiators.registry import get_method
 from ..export import EXPORT_CONTROLLERS, EXPORT_METHODS
 from ..io.atomic import OutputPathError
-from ._common import DT_RANGE, InputError, console
+from ._common import DT_RANGE, InputError, console, differentiator_options
 from .diff import _parse_opts
 from .export_c import _lists
+
+#: what --L bounds (the messages of differentiator_options)
+_L_BOUND = "|f^(order+1)| of the signal (use --method ard if it is unknown)"
 
 __all__ = ["export_fmu_command"]
 
@@ -95,10 +97,9 @@ def export_fmu_command(method, controller, plant, dt, order, lipschitz, options,
     if method_options and method is None:
         raise InputError("--method-option sets the differentiator inside the law: it needs "
                          "--method (without it the law takes v_hat, a_hat as inputs)")
-    if method is not None and get_method(method).needs_L and lipschitz is None \
-            and "L" not in (mopts if controller else opts):
-        raise InputError(f"--method {method} needs --L, a bound on |f^(order+1)| of the "
-                         "signal (use --method ard if it is unknown)")
+    if method is not None:
+        differentiator_options(method, lipschitz, mopts if controller else opts, flag="--method",
+                       bound=_L_BOUND)
     parts = ["ehservo", "export-fmu"]
     if plant:
         parts.append("--plant")

@@ -20,7 +20,7 @@ from ..trajectories import (
     PAPER_SINE_AMPLITUDE,
     PAPER_SINE_FREQUENCY,
 )
-from ._common import EXIT_DIVERGED, InputError, RegistryChoice, console
+from ._common import EXIT_DIVERGED, InputError, RegistryChoice, console, differentiator_options
 
 __all__ = ["MAX_DURATION_S", "RUN_OUTPUTS", "run"]
 
@@ -29,6 +29,8 @@ _TABLES = ("plant", "model", "sensors", "ard", "controller")
 RUN_OUTPUTS = ("metrics.json", "timeseries.csv", "run.png")
 #: start of the metrics window [s] (simulate()'s metrics_from)
 METRICS_FROM_S = 1.0
+#: what --L bounds (the messages of differentiator_options)
+_L_BOUND = "|y'''|, m/s^3"
 
 
 def _load_overrides(path: Path | None) -> dict:
@@ -154,13 +156,8 @@ def run(ctx, trajectory, amplitude, frequency, distance, move_time, controller, 
     if duration is not None and duration > MAX_DURATION_S:
         raise InputError(f"--duration {duration:g} s is longer than the {MAX_DURATION_S:g} s "
                          "this command simulates (memory: one row of ~20 numbers per 1 ms tick)")
-    if lipschitz is not None:
-        if not get_method(differentiator).needs_L:
-            users = ", ".join(n for n in method_names() if get_method(n).needs_L)
-            raise InputError(f"--L is used only by --differentiator {users} (got --L with "
-                             f"--differentiator {differentiator}, which would ignore it)")
-        if not (math.isfinite(lipschitz) and lipschitz > 0):
-            raise InputError(f"--L must be a finite number > 0 (m/s^3), got {lipschitz}")
+    if lipschitz is not None:  # refused before anything is read for a method without L
+        differentiator_options(differentiator, lipschitz, flag="--differentiator", bound=_L_BOUND)
     try:
         check_output_dir(out_dir, what="--out")
     except OutputPathError as exc:
@@ -182,11 +179,8 @@ def run(ctx, trajectory, amplitude, frequency, distance, move_time, controller, 
         elif ov["ard"]:
             click.echo(f"note: {where} [ard] is not used by --differentiator {differentiator}",
                        err=True)
-    if get_method(differentiator).needs_L:
-        if lipschitz is None:
-            raise InputError(f"--differentiator {differentiator} needs --L (a bound on |y'''|, "
-                             "m/s^3)")
-        d_opts = {"L": lipschitz}
+    d_opts = differentiator_options(differentiator, lipschitz, d_opts, flag="--differentiator",
+                            bound=_L_BOUND)
     half = 0.5 * plant.l
     if trajectory == "sine" and amplitude * 1e-3 >= half:
         raise InputError(f"--amplitude {amplitude} mm does not fit the stroke "
