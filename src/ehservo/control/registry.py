@@ -1,7 +1,9 @@
 """The one registry of position controllers.
 
-:func:`ehservo.simulation.simulate`, the ``--controller`` choices of ``ehservo run`` and the
-documentation read this table.
+The table is :data:`CONTROLLERS`, an instance of the generic :class:`ehservo.registry.Registry`;
+its order is :data:`CONTROLLER_ORDER`, then the controllers registered at run time.
+:func:`ehservo.simulation.simulate`, the ``--controller`` choices of ``ehservo run``, the C
+export and the documentation read it.
 
 Adding a controller
 -------------------
@@ -22,10 +24,18 @@ Adding a controller
                            loop_kind=desired_compensation_u, summary="...")
 
    (or ``@register_controller("desired_compensation", loop_kind=...)`` on the class).
-4. Add one branch for ``loop_kind`` in the compiled dispatcher
-   ``ehservo.simulation._kernels.control_u`` and append the kernel to
-   ``LOOP_CTRL_KERNELS`` there (the branch number is its index). A controller whose kernel
-   is not in that tuple is refused by ``simulate()`` with a message naming it.
+4. For the closed loop: the compiled dispatcher ``ehservo.simulation._kernels.control_u``
+   and its table ``LOOP_CTRL_KERNELS`` are generated from the built-in entries in
+   :data:`CONTROLLER_ORDER` (add the name there; each law gets the arguments its kernel's
+   signature names; the branch number is the kernel's index, ``_kernels.loop_code``). A
+   controller whose kernel is not in that table is refused by ``simulate()`` with a message
+   naming it.
+5. For the C export: ``c_emitter``, its C template ``emitter(law, precision, meta) ->
+   CModule`` or its place ``"module:function"`` (:mod:`ehservo.export` takes it from the
+   entry).
+
+Building: :func:`~ehservo.control.build_controller` (a name or an object), which every
+consumer calls.
 """
 
 from __future__ import annotations

@@ -1,6 +1,8 @@
 """The one registry of differentiation methods.
 
-Every place that offers a choice of differentiator reads this table:
+The table is :data:`METHODS`, an instance of the generic :class:`ehservo.registry.Registry`;
+its order is :data:`METHOD_ORDER`, then the methods registered at run time. Every place that
+offers a choice of differentiator reads it:
 :func:`~ehservo.differentiators.differentiate` and
 :func:`~ehservo.differentiators.make_differentiator`, :func:`ehservo.simulation.simulate`
 (through :attr:`MethodInfo.loop_kind`), the ``--method`` choices of ``ehservo diff`` and the
@@ -23,15 +25,21 @@ Adding a method
    (or ``register_method("kalman", Kalman, ...)`` as a call).  It then appears in
    :func:`method_names`, ``differentiate(x, dt, method="kalman")``, the CLI choices and the
    comparison.
-3. For the closed loop only: ``loop_kind`` is its step kernel; add one branch for it in the
-   compiled dispatcher ``ehservo.simulation._kernels.diff_step`` and append the kernel to
-   ``LOOP_DIFF_KERNELS`` there (the branch number is its index). A method whose
-   ``loop_kind`` is None, or whose kernel is not in that tuple, is refused by ``simulate()``
-   with a message naming it.
+3. For the closed loop only: ``loop_kind`` is its step kernel. The compiled dispatcher
+   ``ehservo.simulation._kernels.diff_step`` and its table ``LOOP_DIFF_KERNELS`` are
+   generated from the built-in entries in :data:`METHOD_ORDER` (add the name there; the
+   branch number is the kernel's index, ``_kernels.loop_code``). A method registered at run
+   time may reuse a built-in kernel; a method whose ``loop_kind`` is None, or whose kernel is
+   not in that table, is refused by ``simulate()`` with a message naming it.
+4. For the C export: ``c_emitter`` is its C template, ``emitter(d, precision, meta) ->
+   CModule`` or its place ``"module:function"`` (:mod:`ehservo.export` takes it from the
+   entry).
 
-Construction: ``info.build(dt, order, **options)`` calls ``cls(dt, order=order, **options)``
-when the class takes an ``order`` argument, else ``cls(dt, **options)`` after checking
-``order <= max_order`` (the result then has ``max_order + 1`` columns).
+Building: :func:`~ehservo.differentiators.build_differentiator` (a name or an object), which
+every consumer calls. Underneath, ``info.build(dt, order, **options)`` calls
+``cls(dt, order=order, **options)`` when the class takes an ``order`` argument, else
+``cls(dt, **options)`` after checking ``order <= max_order`` (the result then has
+``max_order + 1`` columns).
 """
 
 from __future__ import annotations
