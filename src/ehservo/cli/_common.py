@@ -82,7 +82,8 @@ class RegistryChoice(click.Choice):
         return name
 
 
-def differentiator_options(method, lipschitz, options=None, *, flag: str, bound: str) -> dict:
+def differentiator_options(method, lipschitz, options=None, *, flag: str, bound: str,
+                           loop: bool = False) -> dict:
     """A differentiation method's options from the command line: ``options`` with ``--L``
     as the method's option ``L`` (``--L`` is a spelling of that option, for the methods whose
     class takes one, :attr:`~ehservo.differentiators.MethodInfo.options`).
@@ -99,6 +100,9 @@ def differentiator_options(method, lipschitz, options=None, *, flag: str, bound:
         The flag that names the method (``--method``, ``--differentiator``).
     bound : str
         What L bounds, for the message (e.g. ``"|y'''|, m/s^3"``).
+    loop : bool
+        The flag offers only the methods with a closed-loop kernel (``ehservo run``): the
+        message names only those.
 
     Returns
     -------
@@ -117,7 +121,8 @@ def differentiator_options(method, lipschitz, options=None, *, flag: str, bound:
     opts = dict(options or {})
     if lipschitz is not None:
         if "L" not in info.options:
-            users = ", ".join(m.name for m in methods() if "L" in m.options)
+            users = ", ".join(m.name for m in methods() if "L" in m.options
+                              and (not loop or m.loop_kind is not None))
             raise InputError(f"--L: L is an option of {flag} {users} only, not of {flag} "
                              f"{method} (it would be ignored)")
         if not (math.isfinite(lipschitz) and lipschitz > 0):

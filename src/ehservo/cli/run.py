@@ -157,7 +157,8 @@ def run(ctx, trajectory, amplitude, frequency, distance, move_time, controller, 
         raise InputError(f"--duration {duration:g} s is longer than the {MAX_DURATION_S:g} s "
                          "this command simulates (memory: one row of ~20 numbers per 1 ms tick)")
     if lipschitz is not None:  # refused before anything is read for a method without L
-        differentiator_options(differentiator, lipschitz, flag="--differentiator", bound=_L_BOUND)
+        differentiator_options(differentiator, lipschitz, flag="--differentiator",
+                               bound=_L_BOUND, loop=True)
     try:
         check_output_dir(out_dir, what="--out")
     except OutputPathError as exc:
@@ -180,7 +181,7 @@ def run(ctx, trajectory, amplitude, frequency, distance, move_time, controller, 
             click.echo(f"note: {where} [ard] is not used by --differentiator {differentiator}",
                        err=True)
     d_opts = differentiator_options(differentiator, lipschitz, d_opts, flag="--differentiator",
-                            bound=_L_BOUND)
+                                    bound=_L_BOUND, loop=True)
     half = 0.5 * plant.l
     if trajectory == "sine" and amplitude * 1e-3 >= half:
         raise InputError(f"--amplitude {amplitude} mm does not fit the stroke "
