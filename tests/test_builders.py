@@ -89,7 +89,7 @@ def test_kernel_table_and_branches_come_from_the_registry(registry, table, dispa
     for name in registry.names(loop=True):
         info = registry.get(name)
         assert table[_kernels.loop_code(info)] is info.loop_kind
-    src = inspect.getsource(dispatcher.py_func)
+    src = _kernels.DISPATCH_SOURCES[dispatcher.py_func.__name__]
     glob = dispatcher.py_func.__globals__
     called = [glob[f"_k{i}"] for i in range(len(table))]
     assert called == list(table) and f"_k{len(table)}" not in glob

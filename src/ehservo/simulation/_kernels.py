@@ -102,13 +102,17 @@ def loop_code(info) -> int:
                      "built-in entries of the registry's explicit order)")
 
 
+#: the generated source of each dispatcher, by name (also in ``linecache`` for tracebacks)
+DISPATCH_SOURCES: dict[str, str] = {}
+
+
 def _dispatcher(name: str, params: tuple, kernels: tuple, doc: str, *, returns: bool,
                 otherwise=None):
     """Compile ``name(kind, *params)``: branch ``kind == i`` calls ``kernels[i]`` with the
     arguments its Python signature names (each must be one of ``params``), and returns its
     value if ``returns``. ``otherwise``: the body of the final ``else`` (statements on
     ``params``); None: the last kernel is the ``else``. The source is generated from the
-    table once, here (``inspect.getsource`` shows it)."""
+    table once, here (:data:`DISPATCH_SOURCES`)."""
     calls = []
     for k in kernels:
         args = list(inspect.signature(k.py_func).parameters)
@@ -125,6 +129,7 @@ def _dispatcher(name: str, params: tuple, kernels: tuple, doc: str, *, returns: 
     lines += ["    else:", f"        {otherwise}"]
     src = "\n".join(lines) + "\n"
     filename = f"<ehservo.simulation._kernels.{name}>"
+    DISPATCH_SOURCES[name] = src
     linecache.cache[filename] = (len(src), None, src.splitlines(True), filename)
     env = {f"_k{i}": k for i, k in enumerate(kernels)}
     exec(compile(src, filename, "exec"), env)  # noqa: S102 - source made above from the table
