@@ -36,6 +36,7 @@ from ._law import LAW_INPUTS
 __all__ = ["EXPORT_METHODS", "EXPORT_CONTROLLERS", "ExportResult", "exportable_methods",
            "exportable_controllers", "generate_c", "export_c", "LAW_INPUTS"]
 
+
 def exportable_methods() -> list[str]:
     """Registered differentiation methods with a C template (``MethodInfo.c_emitter``), in
     registry order."""
