@@ -4,7 +4,8 @@ Every class has the same interface (:class:`~ehservo.differentiators.Differentia
 ``step(x_k)`` for a real-time loop, ``run(x, state=None, return_state=False)`` over arrays,
 ``reset()``; column j of every result is the j-th derivative estimate. The methods are
 registered in :mod:`ehservo.differentiators.registry` (:func:`method_names`,
-:func:`get_method`, :func:`register_method`):
+:func:`get_method`, :func:`register_method`); :func:`build_differentiator` turns a name (or
+an object) into a differentiator, for every consumer:
 
 - :class:`ARD`: the paper's adaptive robust differentiator (f, f', f''), needs no L.
 - :class:`Levant`: Levant's fixed-gain arbitrary-order differentiator, needs L.
@@ -17,20 +18,16 @@ registered in :mod:`ehservo.differentiators.registry` (:func:`method_names`,
 :func:`compare` runs several methods on one signal and judges them without ground truth
 (:mod:`ehservo.differentiators.judges`).
 """
-# ruff: noqa: I001 -- registration order is the order of the CLI choices and of compare()
-
 from ._base import Differentiator, DifferentiatorState, DivergedError
-from .api import differentiate, make_differentiator
+from .api import build_differentiator, differentiate, make_differentiator, method_of
 from .ard import ARD, ARDParams
+from .auto import AutoKalman, AutoKalmanParams
 from .central import CentralDifference
 from .comparison import Comparison, MethodRun, SkippedMethod, compare
+from .kalman import Kalman, KalmanDifferentiator
 from .levant import LEVANT_GAINS, Levant
 from .registry import MethodInfo, get_method, method_names, register_method, unregister_method
 from .super_twisting import SuperTwisting
-
-# registered after the methods above (registration order is the order of the CLI choices)
-from .kalman import Kalman, KalmanDifferentiator  # noqa: E402, I001
-from .auto import AutoKalman, AutoKalmanParams  # noqa: E402, I001
 
 __all__ = [
     "ARD",
@@ -50,11 +47,13 @@ __all__ = [
     "MethodRun",
     "SkippedMethod",
     "SuperTwisting",
+    "build_differentiator",
     "compare",
     "differentiate",
     "get_method",
     "make_differentiator",
     "method_names",
+    "method_of",
     "register_method",
     "unregister_method",
 ]

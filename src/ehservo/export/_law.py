@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import fields
 
 from ..control import (
-    AdaptiveRobust,
     Backstepping,
     DesiredCompensation,
     LinearStateFeedback,
@@ -36,7 +35,10 @@ from ._common import (
     struct_fields,
 )
 
-__all__ = ["law_module", "LAW_INPUTS"]
+#: the emitters of the registry entries (``ControllerInfo.c_emitter``: ``emitter(law,
+#: precision, meta) -> CModule``); adaptive_robust is in _law_arc
+__all__ = ["LAW_INPUTS", "backstepping_module", "desired_compensation_module", "linear_module",
+           "servo_module"]
 
 #: inputs of every exported law, in the order of the C function and of a main.c input line
 LAW_INPUTS = ("y_d", "v_d", "a_d", "j_d", "y", "v_hat", "a_hat", "p1", "p2", "pP", "pT")
@@ -311,7 +313,7 @@ _BS_BODY = r"""    const R c1 = p->c1;
     u = w / g3_eff;"""
 
 
-def _backstepping(law: Backstepping, precision, meta):
+def backstepping_module(law: Backstepping, precision, meta):
     params = [*(setting(law, n) for n in ("c1", "c2", "c3", "eps_g")),
               *_model_fields(law.model)]
     notes = _unused_note(law.model)
@@ -334,7 +336,7 @@ def _wrap(text, indent, width=86):
                                               break_on_hyphens=False))
 
 
-def _linear(law: LinearStateFeedback, precision, meta):
+def linear_module(law: LinearStateFeedback, precision, meta):
     mode = {"paper": 0, "tracking": 1}[law.mode]
     params = [*(setting(law, n) for n in ("u_e", "K_y", "K_v", "K_a")),
               CField("mode", mode, "0: eq. (22) (sign fixed), 1: error feedback + feedforward",
@@ -419,7 +421,7 @@ static R hydraulic_stiffness(const P *p, R y)
 """
 
 
-def _desired_compensation(law: DesiredCompensation, precision, meta):
+def desired_compensation_module(law: DesiredCompensation, precision, meta):
     params = [*(setting(law, n) for n in ("c1", "c2", "c3", "gamma1", "eps_g")),
               *_model_fields(law.model)]
     st = "ehservo_desired_compensation"
@@ -433,7 +435,7 @@ def _desired_compensation(law: DesiredCompensation, precision, meta):
                      precision, meta, _unused_note(law.model))
 
 
-def _servo(law: Servo, precision, meta):
+def servo_module(law: Servo, precision, meta):
     params = [setting(law, n) for n in ("K", "K_vu", "T_ff", "u_e", "K_vu_ret")]
     checks = """    if (!(isfinite(p->K) && p->K > RL(0.0))) {
         return "K must be finite and > 0";
@@ -466,32 +468,3 @@ def _servo(law: Servo, precision, meta):
            "Mirrors ehservo.control.servo.servo_u operation by operation; the estimates and\n"
            "pressures are accepted for a common signature and not used.")
     return _assemble("servo", doc, params, checks, "", body, precision, meta)
-
-
-def law_module(law, precision: str, meta: dict) -> CModule:
-    """The C module of a control-law object (Backstepping, LinearStateFeedback,
-    DesiredCompensation, Servo, AdaptiveRobust).
-
-    Raises
-    ------
-    NotImplementedError
-        for a law without a C template, or a law with integral action (k_i > 0: the
-        exported laws are pure functions; integral action has no C template yet).
-    """
-    if getattr(law, "k_i", 0.0):
-        raise NotImplementedError(
-            f"no C template for {type(law).__name__} with integral action (k_i = {law.k_i}); "
-            "export it with k_i = 0")
-    if isinstance(law, Servo):
-        return _servo(law, precision, meta)
-    if isinstance(law, AdaptiveRobust):
-        from ._law_arc import adaptive_robust_module
-
-        return adaptive_robust_module(law, precision, meta)
-    if isinstance(law, Backstepping):
-        return _backstepping(law, precision, meta)
-    if isinstance(law, LinearStateFeedback):
-        return _linear(law, precision, meta)
-    if isinstance(law, DesiredCompensation):
-        return _desired_compensation(law, precision, meta)
-    raise NotImplementedError(f"no C template for {type(law).__name__}")
