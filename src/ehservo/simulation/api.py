@@ -29,11 +29,6 @@ from .result import SimulationResult
 
 __all__ = ["simulate"]
 
-#: the sweep spec's option check (ehservo.sweep) still calls this name; it is the builder
-#: :func:`ehservo.simulation.controllers.loop_differentiator` (to switch to, then delete)
-_make_differentiator = _ctrl.loop_differentiator
-
-
 def _is_auto(d) -> bool:
     from ..differentiators import AutoKalman
 

@@ -396,7 +396,7 @@ def _check_names(spec, table, name):
     """Build the controller / differentiator with each candidate option value (the
     errors of simulate()'s own constructors, with the key named)."""
     from ..plant import BenchParams
-    from ..simulation import api, controllers
+    from ..simulation import controllers
 
     opts = spec._options_for(table, name)
     bases = {k: form_of(v).candidates(None) for k, v in opts.items()}
@@ -410,8 +410,8 @@ def _check_names(spec, table, name):
             try:
                 if table == "controller":
                     controllers.make(name, BenchParams(), None, o)
-                else:  # the private builder simulate() uses (no public one yet)
-                    api._make_differentiator(name, 1e-3, o)
+                else:  # the builder simulate() uses for the loop
+                    controllers.loop_differentiator(name, 1e-3, o)
             except (ValueError, TypeError) as exc:
                 what = f"[{table}] {k} = {c!r}" if k else f"[sweep] {table} = {name!r}"
                 raise SpecError(f"{spec.source}: {what}: {exc}") from None
