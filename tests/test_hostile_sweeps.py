@@ -25,7 +25,7 @@ from ehservo.io.config import MAX_TOML_BYTES
 from ehservo.sweep import SpecError, SweepExistsError, load_results, load_spec, run_sweep
 from ehservo.sweep.engine import NoWorkerError, SweepPartError
 from ehservo.sweep.spec import MAX_COMBINATIONS, MAX_RUNS
-from ehservo.sweep.tune import NoImprovement, TuneInterrupted, TuneSpec, tune
+from ehservo.sweep.tune import NoImprovement, TuneClusterLost, TuneInterrupted, TuneSpec, tune
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")
 
@@ -709,6 +709,82 @@ def test_13_cli_all_workers_dead_exit_2_with_how_to_resume(tmp_path):
     assert (f"resume with the same command: ehservo sweep {spec} --out {out} --scheduler "
             f"{cl.address}") in text, text
     assert 1 <= len(load_results(out)) < 200
+
+
+def test_13_tune_all_workers_dead_ends_naming_the_scheduler_trials_kept(tmp_path):
+    run_sweep(SHORT)  # warms the JIT cache the workers load
+    d = copy.deepcopy(TUNE)
+    d["tune"]["trials"] = 8
+    out = tmp_path / "o"
+    with _Cluster(tmp_path) as cl:
+        killed = []
+
+        def kill(done, total, best):
+            if not killed:  # after the first group of 2 trials: the next one never runs
+                cl.kill_workers()
+                killed.append(time.monotonic())
+
+        with pytest.raises(TuneClusterLost) as err:
+            _bounded(lambda: tune(d, out=out, scheduler=cl.address, progress=kill,
+                                  no_worker_timeout=2.0), 180)
+        after_kill = time.monotonic() - killed[0]
+    assert after_kill < 60, after_kill  # about 2 s without a worker + a poll or two
+    e = err.value
+    assert isinstance(e, NoWorkerError) and isinstance(e, SpecError)
+    msg = str(e)
+    assert f"scheduler {cl.address}: no Dask worker for 2 s" in msg, msg
+    assert "2 of 8 trials finished" in msg and str(out / "trials.csv") in msg, msg
+    assert e.saved == 2 and e.total == 8 and e.scheduler == cl.address
+    trials = pd.read_csv(out / "trials.csv")
+    assert trials["trial"].tolist() == [0, 1] and (out / "tune_cost.png").exists()
+    pd.testing.assert_frame_equal(trials[["trial", "c1", "cost_m"]],
+                                  e.result["trials"][["trial", "c1", "cost_m"]])
+    assert not list(out.glob(".*tmp*")) and not list(out.glob("*.tmp"))
+
+
+def test_13_tune_cli_all_workers_dead_exit_2_naming_the_scheduler(tmp_path):
+    f = tmp_path / "t.toml"
+    f.write_text(SHORT_TOML + "[tune]\ntrials = 2000\nruns = 2\nparallel = 1\n"
+                 "c1 = [20.0, 120.0]\n")
+    run_sweep(SHORT)  # warms the JIT cache the workers load
+    out = tmp_path / "o"
+    with _Cluster(tmp_path) as cl:
+        from distributed import Client
+
+        def ran(dask_scheduler):
+            tp = dask_scheduler.task_prefixes.get("run_batch")
+            return tp is not None and tp.max_exec_time >= 0
+
+        env = {**os.environ, "PYTHONPATH": SRC}
+        proc = subprocess.Popen([sys.executable, "-m", "ehservo.cli", "tune", str(f), "--out",
+                                 str(out), "--scheduler", cl.address, "--no-worker-timeout",
+                                 "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True, env=env)
+        try:
+            with Client(cl.address, timeout="60s") as c:
+                deadline = time.monotonic() + 120
+                while not c.run_on_scheduler(ran):  # a task of a trial has run
+                    assert time.monotonic() < deadline and proc.poll() is None, "no trial ran"
+                    time.sleep(0.05)
+            cl.kill_workers()
+            stdout, stderr = proc.communicate(timeout=120)
+        finally:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 2, stdout + stderr
+    text = " ".join((stdout + stderr).split())  # the console wraps long lines
+    assert "Traceback" not in text, stderr[-3000:]
+    assert f"--scheduler {cl.address}: no Dask worker for 2 s" in text, text
+    assert (f"run the same command again (the tuning starts over): ehservo tune {f} --out "
+            f"{out} --scheduler {cl.address}") in text, text
+    import re
+
+    n = int(re.search(r"(\d+) of 2000 trials finished", text).group(1))
+    if n:  # the trials finished before the workers died are written
+        assert len(pd.read_csv(out / "trials.csv")) == n
+        assert f"wrote {out / 'trials.csv'}" in text
+    else:
+        assert "wrote nothing (no trial finished)" in text
 
 
 # ---- 20: Ctrl-C to the terminal's process group ---------------------------------------------

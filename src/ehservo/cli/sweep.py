@@ -191,7 +191,11 @@ def sweep(spec_path, out_dir, scheduler, workers, force, no_worker_timeout):
 @click.option("--workers", type=click.IntRange(min=1), default=None,
               help="Threads, or worker processes with --scheduler processes (default: the "
                    "CPU count).")
-def tune(spec_path, out_dir, scheduler, workers):
+@click.option("--no-worker-timeout", type=click.FloatRange(min=0, min_open=True), default=None,
+              metavar="SECONDS",
+              help="With --scheduler: end the tuning (exit 2, the finished trials written) "
+                   "when the cluster has had no worker for this long (default: 60).")
+def tune(spec_path, out_dir, scheduler, workers, no_worker_timeout):
     """Tune controller gains for a robust cost over the uncertainty of SPEC.toml.
 
     SPEC.toml is a sweep spec (one controller) plus a [tune] table: trials, runs, and the
@@ -203,7 +207,7 @@ def tune(spec_path, out_dir, scheduler, workers):
     from ..io.atomic import OutputPathError
     from ..sweep import SpecError
     from ..sweep.engine import check_out_dir
-    from ..sweep.tune import NoImprovement, TuneInterrupted, TuneSpec
+    from ..sweep.tune import NoImprovement, TuneClusterLost, TuneInterrupted, TuneSpec
     from ..sweep.tune import tune as run_tune
 
     try:
@@ -228,12 +232,20 @@ def tune(spec_path, out_dir, scheduler, workers):
                         description=f"tune (best {best * 1e3:.4f} mm)")
 
         try:
-            res = run_tune(ts, out=out_dir, scheduler=scheduler, workers=workers, progress=cb)
+            res = run_tune(ts, out=out_dir, scheduler=scheduler, workers=workers, progress=cb,
+                           no_worker_timeout=no_worker_timeout)
         except TuneInterrupted as exc:
             prog.stop()
             wrote = ", ".join(str(p) for p in exc.paths) or "nothing (no trial finished)"
             con.print(f"interrupted: {exc}; wrote {wrote}", soft_wrap=True)
             raise SystemExit(130) from None
+        except TuneClusterLost as exc:
+            wrote = ", ".join(str(q) for q in exc.paths) or "nothing (no trial finished)"
+            raise InputError(f"--scheduler {scheduler}: {exc.reason} (scheduler "
+                             f"{exc.scheduler}); {exc.saved} of {exc.total} trials finished; "
+                             f"wrote {wrote}. Start workers and run the same command again "
+                             f"(the tuning starts over): ehservo tune {spec_path} --out "
+                             f"{out_dir} --scheduler {scheduler}") from None
         except NoImprovement as exc:
             prog.stop()
             con.print(f"error: {exc}", soft_wrap=True)

@@ -17,7 +17,7 @@ from .schema import _frame
 from .storage import _write_part, load_results
 from .worker import _lost_rows, run_batch
 
-__all__ = ["MAX_BATCH", "MIN_BATCH", "NO_WORKER_TIMEOUT_S", "NoWorkerError", "connect"]
+__all__ = ["MAX_BATCH", "MIN_BATCH", "NO_WORKER_TIMEOUT_S", "NoWorkerError", "connect", "watched"]
 
 #: most runs per task of the automatic batching (~0.25 s of work at 5 ms per run)
 MAX_BATCH = 50
@@ -186,6 +186,63 @@ def _no_worker(spec, runs_dir, timeout):
                          f"run_sweep with out={str(out)!r})", timeout, n, spec.n_runs, out)
 
 
+def watched(client, futures, timeout, on_timeout):
+    """Each finished Dask future of ``futures`` as ``(future, rows, exc)``, in the order
+    they finish, with a watchdog for a cluster left without workers.
+
+    Parameters
+    ----------
+    client : distributed.Client
+        The client the futures belong to.
+    futures : iterable of distributed.Future
+        The tasks (each returns a list of rows).
+    timeout : float
+        Seconds [s] with no worker at all (and nothing gathered) before giving up.
+    on_timeout : callable
+        ``on_timeout()`` returns the exception raised then.
+
+    Yields
+    ------
+    tuple
+        ``(future, rows, None)``, or ``(future, None, exc)`` for a task lost with its
+        worker (``KilledWorker``, lost data).
+
+    Notes
+    -----
+    With no worker at all nothing ever finishes: neither a pending task nor the gathering
+    of a finished one whose worker died after the task ended (Dask runs it again, and with
+    no worker left it never does). So a gather waits :data:`_POLL_S` at most, and the
+    workers are looked at between two gathers.
+    """
+    from distributed import wait
+
+    _quiet_gather_leftovers()
+    pending = set(futures)
+    idle_since = None
+    while pending:
+        try:
+            finished = wait(pending, timeout=_POLL_S, return_when="FIRST_COMPLETED").done
+        except TimeoutError:
+            finished = set()
+        got = False
+        for fut in finished:
+            try:
+                rows, exc = fut.result(timeout=_POLL_S), None
+            except TimeoutError:
+                break  # its worker died: look at the workers before the next gather
+            except Exception as e:  # noqa: BLE001 - KilledWorker, lost data: the caller's
+                rows, exc = None, e
+            pending.discard(fut)
+            got = True
+            yield fut, rows, exc
+        if got or client.nthreads():
+            idle_since = None
+        elif idle_since is None:
+            idle_since = time.monotonic()
+        elif time.monotonic() - idle_since > timeout:
+            raise on_timeout()
+
+
 def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done, timeout):
     from ._local import ThreadClient, as_completed_for
 
@@ -193,20 +250,13 @@ def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done, ti
     own_client = scheduler is None or isinstance(scheduler, str)  # threads or "processes"
     frames = []
 
-    def collect(fut, chunk, timeout=None):
-        """Write and keep ``fut``'s rows; False when they did not come within ``timeout``
-        (Dask: the worker that held them died after the task finished, so the task runs
-        again, and with no worker left it never does)."""
+    def collect(chunk, rows, exc=None):
+        """Write and keep a task's rows (``exc``: the task was lost, its runs become
+        rows that are not saved)."""
         nonlocal done
-        saved = True
-        try:
-            rows = fut.result(timeout=timeout)
-        except TimeoutError:
-            if timeout is None:
-                raise
-            return False
-        except Exception as exc:  # KilledWorker, lost data: the runs become rows
-            rows, saved = _lost_rows(spec, chunk, exc), False
+        saved = exc is None
+        if exc is not None:
+            rows = _lost_rows(spec, chunk, exc)
         df = _frame(rows, spec)
         if runs_dir is not None and saved:
             _write_part(df, spec, runs_dir)
@@ -214,7 +264,6 @@ def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done, ti
         done += len(rows)
         if progress:
             progress(done, spec.n_runs)
-        return True
 
     try:
         n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
@@ -224,32 +273,17 @@ def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done, ti
         futures = {client.submit(run_batch, spec, c, pure=False): c for c in chunks}
         if isinstance(client, ThreadClient):  # threads of this process: no worker can die
             for fut in as_completed_for(client)(list(futures)):
-                collect(fut, futures[fut])
+                try:
+                    rows, exc = fut.result(), None
+                except TimeoutError:
+                    raise
+                except Exception as e:  # noqa: BLE001 - as a Dask task's
+                    rows, exc = None, e
+                collect(futures[fut], rows, exc)
             return frames
-        from distributed import wait
-
-        _quiet_gather_leftovers()
-        pending = set(futures)
-        idle_since = None
-        while pending:
-            try:
-                finished = wait(pending, timeout=_POLL_S, return_when="FIRST_COMPLETED").done
-            except TimeoutError:
-                finished = set()
-            got = False
-            for fut in finished:
-                if not collect(fut, futures[fut], _POLL_S):
-                    break  # its worker died: look at the workers before the next gather
-                pending.discard(fut)
-                got = True
-            # a watchdog: with no worker at all, nothing ever finishes (neither a pending
-            # task nor the gathering of a finished one whose worker died)
-            if got or client.nthreads():
-                idle_since = None
-            elif idle_since is None:
-                idle_since = time.monotonic()
-            elif time.monotonic() - idle_since > timeout:
-                raise _no_worker(spec, runs_dir, timeout)
+        for fut, rows, exc in watched(client, futures, timeout,
+                                      lambda: _no_worker(spec, runs_dir, timeout)):
+            collect(futures[fut], rows, exc)
     finally:
         if own_client:
             client.close()

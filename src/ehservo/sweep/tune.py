@@ -20,6 +20,8 @@ The first trial is the controller's default gains (the spec's [controller] const
 law's own values for the searched gains); ``tuned.toml`` is written only when a trial beats
 it (else :class:`NoImprovement`). Ctrl-C (KeyboardInterrupt) writes the trials finished so
 far, and the best of them when it beats the defaults, then raises :class:`TuneInterrupted`.
+On a Dask cluster, a cluster left without any worker for ``no_worker_timeout`` seconds, or a
+trial's task lost with its worker, does the same and raises :class:`TuneClusterLost`.
 
 Optimiser: Optuna's TPE sampler (seeded with the spec's seed). Why Optuna rather than
 scipy.optimize: the cost is a black box over a small box of gains with cliffs (divergence)
@@ -43,13 +45,14 @@ import numpy as np
 
 from ..io import SignalFileError, read_toml
 from ..io.atomic import atomic_file
-from .arguments import check_scheduler
-from .cluster import _batches
+from .arguments import check_scheduler, check_timeout
+from .cluster import NoWorkerError, _batches, watched
 from .spec import SpecError, SweepSpec
 from .storage import _folder_lock, check_out_dir
 from .worker import run_batch
 
-__all__ = ["NoImprovement", "TuneInterrupted", "TuneSpec", "robust_cost", "tune"]
+__all__ = ["NoImprovement", "TuneClusterLost", "TuneInterrupted", "TuneSpec", "robust_cost",
+           "tune"]
 
 
 class NoImprovement(RuntimeError):
@@ -69,6 +72,48 @@ class TuneInterrupted(KeyboardInterrupt):
         super().__init__(msg)
         self.result = result
         self.paths = paths
+
+
+class TuneClusterLost(NoWorkerError):
+    """The Dask cluster lost a trial's runs: it had no worker for ``timeout`` seconds (all
+    died, none restarted), or a task was lost with its worker (``KilledWorker``). The trials
+    finished before are written, as on Ctrl-C.
+
+    Attributes
+    ----------
+    reason : str
+        What happened, e.g. ``"no Dask worker for 60 s (all died and none was restarted)"``.
+    scheduler : str
+        The scheduler's address.
+    result : dict or None
+        The result dict of the finished trials (None when none finished).
+    paths : list of pathlib.Path
+        The files written.
+    saved, total : int
+        Trials finished and the budget.
+    """
+
+    def __init__(self, reason, scheduler, timeout, result, paths, total, out):
+        n = 0 if result is None else len(result["trials"])
+        if out is None:
+            kept = "nothing is written (no out folder)"
+        elif paths:
+            kept = f"written: {', '.join(str(q) for q in paths)}"
+        else:
+            kept = f"nothing is written in {out} (no trial finished)"
+        super().__init__(f"scheduler {scheduler}: {reason}; {n} of {total} trials finished, "
+                         f"{kept}; start workers and run the tuning again (it starts over)",
+                         timeout, n, total, out)
+        self.reason, self.scheduler, self.result, self.paths = reason, scheduler, result, paths
+
+
+class _Lost(Exception):
+    """Internal: the cluster lost the runs of the trials being evaluated (``reason``)."""
+
+    def __init__(self, reason):
+        super().__init__(reason)
+        self.reason = reason
+
 
 _TUNE_KEYS = {"trials", "runs", "tv_weight", "parallel"}
 
@@ -224,17 +269,42 @@ def robust_cost(df, tv_weight: float = 1e-4) -> float:
     return e95 + tv_weight * tv95
 
 
-def evaluate(client, specs: list) -> list:
+def evaluate(client, specs: list, no_worker_timeout: float | None = None) -> list:
     """Run every spec of ``specs`` on ``client`` at once; one DataFrame per spec.
 
     Parameters
     ----------
-    client : distributed.Client
-        A connected Dask client.
+    client : distributed.Client or ThreadClient
+        A connected Dask client, or threads of this process.
     specs : list of SweepSpec
         The specs (e.g. one per trial).
+    no_worker_timeout : float or None
+        Seconds [s] a Dask cluster may have no worker at all before the evaluation gives up
+        (default :data:`ehservo.sweep.arguments.NO_WORKER_TIMEOUT_S`).
+
+    Raises
+    ------
+    NoWorkerError
+        When the Dask cluster had no worker for ``no_worker_timeout`` seconds, or a task
+        was lost with its worker (``KilledWorker``): the runs cannot be had.
     """
+    try:
+        return _evaluate(client, specs, check_timeout(no_worker_timeout))
+    except _Lost as exc:
+        raise NoWorkerError(f"scheduler {_address(client)}: {exc.reason}",
+                            check_timeout(no_worker_timeout)) from None
+
+
+def _address(client) -> str:
+    """The scheduler's address of a Dask client (its repr for another client)."""
+    return str(getattr(getattr(client, "scheduler", None), "address", None) or client)
+
+
+def _evaluate(client, specs, timeout):
+    """:func:`evaluate`; :class:`_Lost` when the Dask cluster loses the runs."""
     import pandas as pd
+
+    from ._local import ThreadClient
 
     n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
     futs = []
@@ -244,8 +314,21 @@ def evaluate(client, specs: list) -> list:
         for chunk in _batches(list(range(s.n_runs)), per, n_workers):
             futs.append((j, client.submit(run_batch, doc, chunk, pure=False)))
     rows: list = [[] for _ in specs]
-    for j, f in futs:
-        rows[j] += f.result()
+    if isinstance(client, ThreadClient):  # threads of this process: no worker can die
+        for j, f in futs:
+            rows[j] += f.result()
+    else:
+        spec_of = {f: j for j, f in futs}
+
+        def no_worker():
+            return _Lost(f"no Dask worker for {timeout:g} s (all died and none was "
+                         "restarted)")
+
+        for f, got, exc in watched(client, spec_of, timeout, no_worker):
+            if exc is not None:  # a trial's cost without some of its runs would be wrong
+                raise _Lost(f"a task was lost with its Dask worker ({type(exc).__name__}: "
+                            f"{exc})")
+            rows[spec_of[f]] += got
     return [pd.DataFrame(r).sort_values("run").reset_index(drop=True) for r in rows]
 
 
@@ -255,7 +338,8 @@ def _client(scheduler, workers):
     return connect(scheduler, workers)
 
 
-def tune(spec, out=None, scheduler=None, workers=None, *, progress=None) -> dict:
+def tune(spec, out=None, scheduler=None, workers=None, *, progress=None,
+         no_worker_timeout=None) -> dict:
     """Search the ``[tune]`` gains of ``spec`` for the lowest robust cost.
 
     Parameters
@@ -274,6 +358,10 @@ def tune(spec, out=None, scheduler=None, workers=None, *, progress=None) -> dict
     progress : callable or None
         ``progress(done_trials, total_trials, best_cost)`` (cost [m]), called after each
         group of ``parallel`` trials.
+    no_worker_timeout : float or None
+        On a Dask cluster: seconds [s] with no worker at all (all died, none restarted)
+        before the tuning ends with :class:`TuneClusterLost` (default
+        :data:`ehservo.sweep.arguments.NO_WORKER_TIMEOUT_S`, 60 s).
 
     Returns
     -------
@@ -296,6 +384,11 @@ def tune(spec, out=None, scheduler=None, workers=None, *, progress=None) -> dict
     TuneInterrupted
         (a KeyboardInterrupt) On Ctrl-C, after writing the finished trials (and tuned.toml
         when the best of them beats the defaults).
+    TuneClusterLost
+        (a :class:`~ehservo.sweep.cluster.NoWorkerError`, so a SpecError) When the Dask
+        cluster had no worker for ``no_worker_timeout`` seconds or lost a task with its
+        worker, after writing the finished trials as on Ctrl-C; the message names the
+        scheduler.
     TypeError
         For a ``scheduler`` that is not None, an address or a client.
     OutputPathError
@@ -318,12 +411,13 @@ def tune(spec, out=None, scheduler=None, workers=None, *, progress=None) -> dict
     else:
         ts = TuneSpec(spec)
     check_scheduler(scheduler)
+    timeout = check_timeout(no_worker_timeout)
     if out is None:
-        return _tune(ts, None, scheduler, workers, progress)
+        return _tune(ts, None, scheduler, workers, progress, timeout)
     out = check_out_dir(out)  # before the trials, not after them
     with _folder_lock(out):
         _check_writable(out)
-        return _tune(ts, out, scheduler, workers, progress)
+        return _tune(ts, out, scheduler, workers, progress, timeout)
 
 
 def _check_writable(out: Path):
@@ -354,7 +448,7 @@ def _result(ts, records, default_cost):
             "improved": not (math.isfinite(default_cost) and cost >= default_cost)}
 
 
-def _tune(ts, out, scheduler, workers, progress):
+def _tune(ts, out, scheduler, workers, progress, timeout):
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -369,9 +463,12 @@ def _tune(ts, out, scheduler, workers, progress):
     records = []
     default_cost = math.nan
     interrupted = False
+    lost = None
+    address = _address(client)
     try:
         if defaults is None:
-            default_cost = robust_cost(evaluate(client, [ts.base])[0], ts.tv_weight)
+            default_cost = robust_cost(_evaluate(client, [ts.base], timeout)[0],
+                                       ts.tv_weight)
         done = 0
         while done < ts.trials:
             k = min(ts.parallel, ts.trials - done)
@@ -380,7 +477,7 @@ def _tune(ts, out, scheduler, workers, progress):
                 warnings.filterwarnings("ignore", message="Fixed parameter")
                 gains = [{g: t.suggest_float(g, lo, hi, log=lo > 0)
                           for g, (lo, hi) in ts.bounds.items()} for t in trials]
-            dfs = evaluate(client, [ts.with_gains(g) for g in gains])
+            dfs = _evaluate(client, [ts.with_gains(g) for g in gains], timeout)
             for t, g, df in zip(trials, gains, dfs, strict=True):
                 c = robust_cost(df, ts.tv_weight)
                 bad = float((df["status"] != "ok").mean())
@@ -395,6 +492,8 @@ def _tune(ts, out, scheduler, workers, progress):
                 progress(done, ts.trials, best)
     except KeyboardInterrupt:
         interrupted = True
+    except _Lost as exc:
+        lost = exc.reason
     finally:
         if cluster is not None or own:
             client.close()
@@ -405,6 +504,9 @@ def _tune(ts, out, scheduler, workers, progress):
         paths = write_outputs(ts, res, out) if out is not None and res is not None else []
         n = 0 if res is None else len(res["trials"])
         raise TuneInterrupted(f"interrupted after {n} of {ts.trials} trials", res, paths)
+    if lost is not None:
+        paths = write_outputs(ts, res, out) if out is not None and res is not None else []
+        raise TuneClusterLost(lost, address, timeout, res, paths, ts.trials, out)
     if not math.isfinite(res["cost"]):
         raise RuntimeError("every trial diverged or failed; narrow the [tune] bounds")
     if out is not None:
