@@ -8,7 +8,7 @@ from click.testing import CliRunner
 from ehservo import simulate
 from ehservo.cli import main
 from ehservo.sweep import SpecError
-from ehservo.sweep.tune import TuneSpec, evaluate, robust_cost, tune
+from ehservo.sweep.tune import NoImprovement, TuneSpec, evaluate, robust_cost, tune
 
 DOC = {"sweep": {"runs": 6, "seed": 11, "trajectory": "quintic", "controller": "backstepping",
                  "differentiator": "ard", "duration": 1.5},
@@ -79,3 +79,69 @@ def test_tune_refuses_an_out_that_is_not_a_folder_before_any_trial(tmp_path):
     r = CliRunner().invoke(main, ["tune", str(spec), "--out", str(dangling)])
     assert r.exit_code == 2 and "--out: " in r.output and "dangling symlink" in r.output
     assert "Traceback" not in r.output and dangling.is_symlink() and fifo.exists()
+
+
+#: a short tuning in threads of this process: 2 trials of 2 runs of 1.5 s
+QUICK = {"sweep": {"runs": 2, "seed": 5, "controller": "backstepping", "duration": 1.5},
+         "trajectory": {"hold_before": 0.2, "move_time": 0.6, "hold_after": 0.7},
+         "controller": {"backstepping": {"c2": 500.0}},
+         "tune": {"trials": 2, "runs": 2, "parallel": 2, "c1": [20.0, 120.0]}}
+
+
+def _units_written(out):
+    import pandas as pd
+
+    tab = pd.read_csv(out / "trials_units.csv", keep_default_na=False)
+    return dict(zip(tab["column"], tab["unit"], strict=True))
+
+
+def test_tune_outputs_carry_the_units_the_law_declares(tmp_path):
+    """Whatever the law's dataclass declares (field metadata, ehservo.fields): each gain's
+    unit is the field's, written only when declared."""
+    import pandas as pd
+
+    from ehservo.control import get_controller
+    from ehservo.fields import field_unit
+
+    try:
+        res = tune(QUICK, out=tmp_path)
+    except NoImprovement as exc:  # tuned.toml is not written, the rest is
+        res = exc.result
+    cls = get_controller("backstepping").cls
+    want = {"trial": "", "c1": field_unit(cls, "c1") or "", "cost_m": "m",
+            "bad_fraction": "-", "defaults": ""}
+    assert _units_written(tmp_path) == want
+    assert list(pd.read_csv(tmp_path / "trials.csv").columns) == list(want)
+    assert res["trials"].attrs["units"] == {k: u for k, u in want.items() if u}
+    if (tmp_path / "tuned.toml").exists():
+        for line in (tmp_path / "tuned.toml").read_text().splitlines():
+            for k in ("c1", "c2"):
+                if line.startswith(f"{k} = "):
+                    u = field_unit(cls, k)
+                    assert line.endswith(f"  # [{u}]") if u else "#" not in line, line
+
+
+def test_tuned_toml_names_a_declared_unit_beside_its_value(tmp_path, monkeypatch):
+    """The comment and the unit table, with c1 declared in 1/s and c2 declaring nothing
+    (what ehservo.fields.field_unit answers once the law's fields carry their units)."""
+    import ehservo.fields
+
+    monkeypatch.setattr(ehservo.fields, "field_unit",
+                        lambda cls, name: "1/s" if name == "c1" else None)
+    d = copy.deepcopy(QUICK)
+    d["tune"]["c1"] = [40.0, 60.0]  # near the default 50 1/s: a trial beats it or ties
+    try:
+        res = tune(d, out=tmp_path)
+    except NoImprovement as exc:
+        res = exc.result
+    assert _units_written(tmp_path)["c1"] == "1/s"
+    assert res["trials"].attrs["units"] == {"c1": "1/s", "cost_m": "m", "bad_fraction": "-"}
+    from ehservo.sweep.tune import write_outputs
+
+    res = {**res, "improved": True}  # tuned.toml's text, whatever the trials gave
+    write_outputs(TuneSpec(d), res, tmp_path / "w")
+    text = (tmp_path / "w" / "tuned.toml").read_text()
+    c1 = next(line for line in text.splitlines() if line.startswith("c1 = "))
+    c2 = next(line for line in text.splitlines() if line.startswith("c2 = "))
+    assert c1 == f"c1 = {res['gains']['c1']!r}  # [1/s]" and c2 == "c2 = 500.0"
+    assert tomllib.loads(text)["controller"] == {"c1": res["gains"]["c1"], "c2": 500.0}

@@ -186,7 +186,7 @@ def sweep(spec_path, out_dir, scheduler, workers, force, no_worker_timeout):
 @click.argument("spec_path", metavar="SPEC.toml", type=click.Path(path_type=Path))
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), required=True,
               help="Output folder: tuned.toml ([controller] table), trials.csv, "
-                   "tune_cost.png.")
+                   "trials_units.csv, tune_cost.png.")
 @click.option("--scheduler", default=None, help=_SCHED_HELP)
 @click.option("--workers", type=click.IntRange(min=1), default=None,
               help="Threads, or worker processes with --scheduler processes (default: the "
@@ -261,4 +261,4 @@ def tune(spec_path, out_dir, scheduler, workers, no_worker_timeout):
               + f"; robust cost {res['cost'] * 1e3:.4f} mm (the defaults: "
               f"{res['default_cost'] * 1e3:.4f} mm)")
     con.print(f"wrote {out_dir / 'tuned.toml'}, {out_dir / 'trials.csv'}, "
-              f"{out_dir / 'tune_cost.png'}")
+              f"{out_dir / 'trials_units.csv'}, {out_dir / 'tune_cost.png'}")

@@ -34,7 +34,6 @@ on the flat-then-infinite cost of divergence.
 
 from __future__ import annotations
 
-import copy
 import json
 import math
 import os
@@ -44,15 +43,16 @@ from pathlib import Path
 import numpy as np
 
 from ..io import SignalFileError, read_toml
-from ..io.atomic import atomic_file
 from .arguments import check_scheduler, check_timeout
 from .cluster import NoWorkerError, _batches, watched
-from .spec import SpecError, SweepSpec
+from .spec import SpecError
 from .storage import _folder_lock, check_out_dir
+from .tune_outputs import TRIAL_UNITS, trial_units, write_outputs
+from .tune_spec import TuneSpec
 from .worker import run_batch
 
-__all__ = ["NoImprovement", "TuneClusterLost", "TuneInterrupted", "TuneSpec", "robust_cost",
-           "tune"]
+__all__ = ["TRIAL_UNITS", "NoImprovement", "TuneClusterLost", "TuneInterrupted", "TuneSpec",
+           "robust_cost", "trial_units", "tune", "write_outputs"]
 
 
 class NoImprovement(RuntimeError):
@@ -113,135 +113,6 @@ class _Lost(Exception):
     def __init__(self, reason):
         super().__init__(reason)
         self.reason = reason
-
-
-_TUNE_KEYS = {"trials", "runs", "tv_weight", "parallel"}
-
-
-class TuneSpec:
-    """A sweep spec with a ``[tune]`` table, validated (:class:`SpecError` names the key).
-
-    Parameters
-    ----------
-    doc : dict
-        The spec's tables: a sweep spec with one controller plus ``[tune]``; copied.
-    source : str
-        Name of the spec in error messages (the file's path).
-
-    Attributes
-    ----------
-    trials : int
-        Optimiser budget (trials).
-    runs : int
-        Uncertainty draws per trial (the same draws for every trial).
-    tv_weight : float
-        Weight of the input's total variation in the cost [m s].
-    parallel : int
-        Trials evaluated at once.
-    bounds : dict
-        Gain name -> ``(lo, hi)`` search bounds (log scale when lo > 0).
-    base : SweepSpec
-        The sweep spec without ``[tune]``, ``[sweep] runs`` set to ``runs``.
-    """
-
-    def __init__(self, doc: dict, source: str = "spec"):
-        doc = copy.deepcopy(doc)
-        if not isinstance(doc, dict) or not isinstance(doc.get("tune"), dict):
-            raise SpecError(f"{source}: missing [tune] table (trials, runs, gain bounds)")
-        t = doc.pop("tune")
-        self.source = source
-        self.trials = t.pop("trials", 40)
-        self.runs = t.pop("runs", 20)
-        self.tv_weight = t.pop("tv_weight", 1e-4)
-        self.parallel = t.pop("parallel", 4)
-        for k, v, lo in (("trials", self.trials, 1), ("runs", self.runs, 1),
-                         ("parallel", self.parallel, 1)):
-            if not (isinstance(v, int) and not isinstance(v, bool) and v >= lo):
-                raise SpecError(f"{source}: [tune] {k}: an integer >= {lo}, got {v!r}")
-        if not (isinstance(self.tv_weight, (int, float)) and not isinstance(self.tv_weight, bool)
-                and math.isfinite(self.tv_weight) and self.tv_weight >= 0):
-            raise SpecError(f"{source}: [tune] tv_weight: a number >= 0 [m s], "
-                            f"got {self.tv_weight!r}")
-        if not t:
-            raise SpecError(f"{source}: [tune]: no gain to search; add e.g. c1 = [10, 400]")
-        self.bounds = {}
-        for k, b in t.items():
-            if not (isinstance(b, list) and len(b) == 2
-                    and all(isinstance(x, (int, float)) and math.isfinite(x) for x in b)
-                    and b[0] < b[1]):
-                raise SpecError(f"{source}: [tune] {k}: bounds [lo, hi] with lo < hi, "
-                                f"got {b!r}")
-            self.bounds[k] = (float(b[0]), float(b[1]))
-        sw = doc.setdefault("sweep", {})
-        if isinstance(sw.get("controller"), list):
-            raise SpecError(f"{source}: [sweep] controller: tune one controller at a time")
-        sw["runs"] = self.runs
-        ctrl = doc.setdefault("controller", {})
-        name = sw.get("controller", "backstepping")
-        for k in self.bounds:
-            if k in ctrl:
-                raise SpecError(f"{source}: [tune] {k}: also set in [controller]; "
-                                "give it in one place")
-            for sub_name, sub in ctrl.items():
-                if isinstance(sub, dict) and k in sub and sub_name.strip().lower().replace(
-                        "-", "_") == str(name).strip().lower().replace("-", "_"):
-                    raise SpecError(f"{source}: [tune] {k}: also set in [controller."
-                                    f"{sub_name}] (it would fix {k} in every trial); give it "
-                                    "in one place")
-        self.doc = doc
-        # validates the sweep part, and the gains at both bounds
-        self.base = SweepSpec(doc, source)
-        for k, (lo, hi) in self.bounds.items():
-            for v in (lo, hi):
-                self.with_gains({k: v})
-
-    def with_gains(self, gains: dict, seed: int | None = None) -> SweepSpec:
-        """The sweep spec with ``gains`` as constants of ``[controller]``.
-
-        Parameters
-        ----------
-        gains : dict
-            Gain name -> value (e.g. ``c1`` [1/s]).
-        seed : int or None
-            Another ``[sweep] seed`` (other draws), or None to keep the spec's.
-        """
-        doc = copy.deepcopy(self.doc)
-        doc["controller"].update({k: float(v) for k, v in gains.items()})
-        if seed is not None:
-            doc["sweep"]["seed"] = int(seed)
-        spec = SweepSpec(doc, self.source)
-        ran = spec._options_for("controller", spec.combos[0]["controller"])
-        for k, v in gains.items():  # the runs use these very values
-            if ran.get(k) != float(v):
-                raise SpecError(f"{self.source}: [tune] {k}: the runs would use "
-                                f"{ran.get(k)!r}, not the trial's {float(v)!r}")
-        return spec
-
-    def fixed_options(self) -> dict:
-        """The controller options the spec fixes (constants of [controller] and
-        [controller.NAME]), name -> value: what ``tuned.toml`` carries beside the gains."""
-        name = self.base.combos[0]["controller"]
-        return {k: v for k, v in self.base._options_for("controller", name).items()
-                if not isinstance(v, dict)}
-
-    def default_gains(self) -> dict | None:
-        """The searched gains' values in the controller the spec builds without them (the
-        law's defaults, given the fixed options), or None when they cannot be read."""
-        from ..simulation import controllers
-
-        name = self.base.combos[0]["controller"]
-        opts = self.base._options_for("controller", name)
-        if any(isinstance(v, dict) for v in opts.values()):
-            return None  # drawn options: no single default controller
-        try:
-            law = controllers.make(name, self.base.nominal_plant(), None, opts).law
-        except (ValueError, TypeError):
-            return None
-        vals = {k: getattr(law, k, None) for k in self.bounds}
-        if not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                   and math.isfinite(v) for v in vals.values()):
-            return None
-        return {k: float(v) for k, v in vals.items()}
 
 
 def robust_cost(df, tv_weight: float = 1e-4) -> float:
@@ -370,7 +241,8 @@ def tune(spec, out=None, scheduler=None, workers=None, *, progress=None,
         ``default_cost`` [m] (the controller's own defaults on the same draws: trial 0),
         ``improved`` (True: the best trial beats the defaults) and ``trials`` (DataFrame:
         ``trial``, the gains, ``cost_m`` [m], ``bad_fraction``, ``defaults``: the default
-        gains' trial).
+        gains' trial; ``trials.attrs["units"]``: column -> SI unit, for the columns with a
+        known unit, the gains' as their law declares them).
 
     Raises
     ------
@@ -437,6 +309,7 @@ def _result(ts, records, default_cost):
     hist = pd.DataFrame(records)
     if not len(hist):
         return None
+    hist.attrs["units"] = trial_units(ts, hist.columns)
     fin = hist[np.isfinite(hist["cost_m"])]
     if not len(fin):
         return {"gains": {}, "cost": math.inf, "default_cost": default_cost, "trials": hist,
@@ -525,62 +398,3 @@ def _best_other(res) -> float:
     c = h.loc[~h["defaults"].astype(bool), "cost_m"].to_numpy(float)
     c = c[np.isfinite(c)]
     return float(c.min()) if len(c) else math.inf
-
-
-def _toml_value(v) -> str:
-    """``v`` (a number, bool or string option) as a TOML value."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(float(v)) if isinstance(v, float) else str(v)
-    return json.dumps(str(v))
-
-
-def _atomic(path: Path, write):
-    with atomic_file(path, force=True, what="tune output") as tmp:
-        write(tmp)
-
-
-def write_outputs(ts: TuneSpec, res: dict, out: Path) -> list:
-    """Write ``tuned.toml`` ([controller] table), ``trials.csv`` and ``tune_cost.png``."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    out.mkdir(parents=True, exist_ok=True)
-    ctrl = ts.base.combos[0]["controller"]
-    const = ts.fixed_options()
-    lines = [f"# ehservo tune: {ctrl}, best of {len(res['trials'])} trials on "
-             f"{ts.runs} draws (seed {ts.base.seed})",
-             f"# robust cost {res['cost']:.6g} m (p95 max |e| + {ts.tv_weight:g} m s x p95 "
-             f"TV(u)); the controller's defaults: {res['default_cost']:.6g} m",
-             "# use: simulate(..., controller_options=tomllib.load(f)['controller'])",
-             "[controller]"]
-    for k, v in {**const, **res["gains"]}.items():
-        lines.append(f"{k} = {_toml_value(v)}")
-    text = "\n".join(lines) + "\n"
-    paths = [out / "trials.csv", out / "tune_cost.png"]
-    _atomic(paths[0], lambda p: res["trials"].to_csv(p, index=False))
-    if res.get("improved", True):
-        paths.insert(0, out / "tuned.toml")
-        _atomic(paths[0], lambda p: p.write_text(text))
-    h = res["trials"]
-    fig, ax = plt.subplots(figsize=(7, 4))
-    c = h["cost_m"].to_numpy(float)
-    fin = np.isfinite(c)
-    ax.plot(h["trial"][fin], c[fin] * 1e3, "o", ms=4, label="trial")
-    ax.plot(h["trial"][~fin], np.full((~fin).sum(), np.nanmax(c[fin]) * 1e3 if fin.any()
-                                      else 1.0), "rx", label="diverged (ruled out)")
-    ax.plot(h["trial"], np.minimum.accumulate(np.where(fin, c, np.inf)) * 1e3, "k-",
-            label="best so far")
-    if math.isfinite(res["default_cost"]):
-        ax.axhline(res["default_cost"] * 1e3, color="C1", ls="--", label="default gains")
-    ax.set_xlabel("trial")
-    ax.set_ylabel("robust cost [mm]")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    _atomic(paths[-1], lambda p: fig.savefig(p, dpi=100))
-    plt.close(fig)
-    return paths
