@@ -742,6 +742,53 @@ def test_13_tune_all_workers_dead_ends_naming_the_scheduler_trials_kept(tmp_path
     assert not list(out.glob(".*tmp*")) and not list(out.glob("*.tmp"))
 
 
+def test_13_tune_task_lost_with_its_worker_ends_naming_the_scheduler(tmp_path):
+    """A trial's task lost with its worker (KilledWorker: the scheduler allows no retry) ends
+    the tuning: a cost without some of the trial's runs would be wrong."""
+    import threading
+
+    import dask
+    from distributed import Client, LocalCluster
+
+    run_sweep(SHORT)  # warms the JIT cache the workers load
+    d = copy.deepcopy(TUNE)
+    d["sweep"]["duration"] = 30.0  # tasks of several runs of 30 s: caught while running
+    d["tune"].update(trials=6, runs=8)
+    out = tmp_path / "o"
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=50)
+    client = Client(cluster)
+    try:
+        pids = list(client.run(os.getpid).values())
+        killed = []
+
+        def kill_while_running():
+            deadline = time.monotonic() + 120
+            while not any(client.processing().values()) and time.monotonic() < deadline:
+                time.sleep(0.01)
+            for pid in pids:  # the nannies start new workers: only the tasks are lost
+                os.kill(pid, signal.SIGKILL)
+            killed.append(True)
+
+        def kill(done, total, best):
+            if done == 2:  # after the first group of 2 trials, during the second
+                threading.Thread(target=kill_while_running, daemon=True).start()
+
+        with pytest.raises(TuneClusterLost) as err:
+            _bounded(lambda: tune(d, out=out, scheduler=client, progress=kill,
+                                  no_worker_timeout=30.0), 180)
+        address = client.scheduler.address
+    finally:
+        client.close()
+        cluster.close()
+    assert killed
+    msg = str(err.value)
+    assert f"scheduler {address}: a task was lost with its Dask worker (KilledWorker" in msg, msg
+    assert "2 of 6 trials finished" in msg, msg
+    assert pd.read_csv(out / "trials.csv")["trial"].tolist() == [0, 1]
+
+
 def test_13_tune_cli_all_workers_dead_exit_2_naming_the_scheduler(tmp_path):
     f = tmp_path / "t.toml"
     f.write_text(SHORT_TOML + "[tune]\ntrials = 2000\nruns = 2\nparallel = 1\n"

@@ -72,20 +72,20 @@ class TuneSpec:
             raise SpecError(f"{source}: [sweep] controller: tune one controller at a time")
         sw["runs"] = self.runs
         ctrl = doc.setdefault("controller", {})
-        name = sw.get("controller", "backstepping")
         for k in self.bounds:
             if k in ctrl:
                 raise SpecError(f"{source}: [tune] {k}: also set in [controller]; "
                                 "give it in one place")
-            for sub_name, sub in ctrl.items():
-                if isinstance(sub, dict) and k in sub and sub_name.strip().lower().replace(
-                        "-", "_") == str(name).strip().lower().replace("-", "_"):
-                    raise SpecError(f"{source}: [tune] {k}: also set in [controller."
-                                    f"{sub_name}] (it would fix {k} in every trial); give it "
-                                    "in one place")
         self.doc = doc
-        # validates the sweep part, and the gains at both bounds
+        # validates the sweep part (the controller's name and its [controller.NAME] table
+        # resolved by the registry), and then the gains at both bounds
         self.base = SweepSpec(doc, source)
+        name = self.base.combos[0]["controller"]
+        sub = self.base.tables["controller"].get(name)
+        for k in self.bounds:
+            if isinstance(sub, dict) and k in sub:
+                raise SpecError(f"{source}: [tune] {k}: also set in [controller.{name}] (it "
+                                f"would fix {k} in every trial); give it in one place")
         for k, (lo, hi) in self.bounds.items():
             for v in (lo, hi):
                 self.with_gains({k: v})
