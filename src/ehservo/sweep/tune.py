@@ -166,6 +166,10 @@ def evaluate(client, specs: list, no_worker_timeout: float | None = None) -> lis
                             check_timeout(no_worker_timeout)) from None
 
 
+#: Dask's exceptions for a task lost with its worker (any other is the task's own error)
+_LOST = {"KilledWorker", "CancelledError", "FutureCancelledError"}
+
+
 def _address(client) -> str:
     """The scheduler's address of a Dask client (its repr for another client)."""
     return str(getattr(getattr(client, "scheduler", None), "address", None) or client)
@@ -197,8 +201,9 @@ def _evaluate(client, specs, timeout):
 
         for f, got, exc in watched(client, spec_of, timeout, no_worker):
             if exc is not None:  # a trial's cost without some of its runs would be wrong
-                raise _Lost(f"a task was lost with its Dask worker ({type(exc).__name__}: "
-                            f"{exc})")
+                what = ("was lost with its Dask worker" if type(exc).__name__ in _LOST
+                        else "failed on the cluster")
+                raise _Lost(f"a task {what} ({type(exc).__name__}: {exc})")
             rows[spec_of[f]] += got
     return [pd.DataFrame(r).sort_values("run").reset_index(drop=True) for r in rows]
 
