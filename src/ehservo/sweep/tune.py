@@ -89,8 +89,10 @@ class TuneClusterLost(NoWorkerError):
         The result dict of the finished trials (None when none finished).
     paths : list of pathlib.Path
         The files written.
-    saved, total : int
-        Trials finished and the budget.
+    saved : int
+        Trials finished.
+    total : int
+        The optimiser's budget (trials).
     """
 
     def __init__(self, reason, scheduler, timeout, result, paths, total, out):
