@@ -711,6 +711,18 @@ def test_13_cli_all_workers_dead_exit_2_with_how_to_resume(tmp_path):
     assert 1 <= len(load_results(out)) < 200
 
 
+@pytest.mark.parametrize("bad", [0, -1.0, float("nan"), True, "5"])
+def test_13_tune_no_worker_timeout_must_be_seconds_above_0(tmp_path, bad):
+    with pytest.raises(SpecError, match="no_worker_timeout"):
+        tune(TUNE, out=tmp_path / "X", scheduler="tcp://127.0.0.1:9", no_worker_timeout=bad)
+    assert not (tmp_path / "X").exists()  # refused before the folder or a cluster
+    f = tmp_path / "t.toml"
+    f.write_text(SHORT_TOML + "[tune]\ntrials = 2\nruns = 2\nc1 = [20.0, 120.0]\n")
+    r = cli("tune", f, "--out", tmp_path / "X", "--no-worker-timeout", "0")
+    assert r.exit_code == 2 and "--no-worker-timeout" in r.output, r.output
+    assert not (tmp_path / "X").exists()
+
+
 def test_13_tune_all_workers_dead_ends_naming_the_scheduler_trials_kept(tmp_path):
     run_sweep(SHORT)  # warms the JIT cache the workers load
     d = copy.deepcopy(TUNE)
