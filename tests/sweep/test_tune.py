@@ -145,3 +145,14 @@ def test_tuned_toml_names_a_declared_unit_beside_its_value(tmp_path, monkeypatch
     c2 = next(line for line in text.splitlines() if line.startswith("c2 = "))
     assert c1 == f"c1 = {res['gains']['c1']!r}  # [1/s]" and c2 == "c2 = 500.0"
     assert tomllib.loads(text)["controller"] == {"c1": res["gains"]["c1"], "c2": 500.0}
+
+
+@pytest.mark.parametrize("written", ["backstepping", "Backstepping", " BACKSTEPPING "])
+def test_a_searched_gain_fixed_in_the_law_table_is_refused_however_the_table_is_spelt(written):
+    d = copy.deepcopy(QUICK)
+    d["sweep"]["controller"] = "Backstepping"
+    d["controller"] = {written: {"c1": 40.0}}
+    with pytest.raises(SpecError, match=r"\[tune\] c1: also set in \[controller.backstepping\]"):
+        TuneSpec(d)
+    d["controller"] = {written: {"c2": 400.0}}  # another option there is kept
+    assert TuneSpec(d).fixed_options() == {"c2": 400.0}
