@@ -186,12 +186,16 @@ def sweep(spec_path, out_dir, scheduler, workers, force, no_worker_timeout):
 @click.argument("spec_path", metavar="SPEC.toml", type=click.Path(path_type=Path))
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), required=True,
               help="Output folder: tuned.toml ([controller] table), trials.csv, "
-                   "tune_cost.png.")
+                   "trials_units.csv, tune_cost.png.")
 @click.option("--scheduler", default=None, help=_SCHED_HELP)
 @click.option("--workers", type=click.IntRange(min=1), default=None,
               help="Threads, or worker processes with --scheduler processes (default: the "
                    "CPU count).")
-def tune(spec_path, out_dir, scheduler, workers):
+@click.option("--no-worker-timeout", type=click.FloatRange(min=0, min_open=True), default=None,
+              metavar="SECONDS",
+              help="With --scheduler: end the tuning (exit 2, the finished trials written) "
+                   "when the cluster has had no worker for this long (default: 60).")
+def tune(spec_path, out_dir, scheduler, workers, no_worker_timeout):
     """Tune controller gains for a robust cost over the uncertainty of SPEC.toml.
 
     SPEC.toml is a sweep spec (one controller) plus a [tune] table: trials, runs, and the
@@ -203,7 +207,7 @@ def tune(spec_path, out_dir, scheduler, workers):
     from ..io.atomic import OutputPathError
     from ..sweep import SpecError
     from ..sweep.engine import check_out_dir
-    from ..sweep.tune import NoImprovement, TuneInterrupted, TuneSpec
+    from ..sweep.tune import NoImprovement, TuneClusterLost, TuneInterrupted, TuneSpec
     from ..sweep.tune import tune as run_tune
 
     try:
@@ -228,12 +232,20 @@ def tune(spec_path, out_dir, scheduler, workers):
                         description=f"tune (best {best * 1e3:.4f} mm)")
 
         try:
-            res = run_tune(ts, out=out_dir, scheduler=scheduler, workers=workers, progress=cb)
+            res = run_tune(ts, out=out_dir, scheduler=scheduler, workers=workers, progress=cb,
+                           no_worker_timeout=no_worker_timeout)
         except TuneInterrupted as exc:
             prog.stop()
             wrote = ", ".join(str(p) for p in exc.paths) or "nothing (no trial finished)"
             con.print(f"interrupted: {exc}; wrote {wrote}", soft_wrap=True)
             raise SystemExit(130) from None
+        except TuneClusterLost as exc:
+            wrote = ", ".join(str(q) for q in exc.paths) or "nothing (no trial finished)"
+            raise InputError(f"--scheduler {scheduler}: {exc.reason} (scheduler "
+                             f"{exc.scheduler}); {exc.saved} of {exc.total} trials finished; "
+                             f"wrote {wrote}. Start workers and run the same command again "
+                             f"(the tuning starts over): ehservo tune {spec_path} --out "
+                             f"{out_dir} --scheduler {scheduler}") from None
         except NoImprovement as exc:
             prog.stop()
             con.print(f"error: {exc}", soft_wrap=True)
@@ -249,4 +261,4 @@ def tune(spec_path, out_dir, scheduler, workers):
               + f"; robust cost {res['cost'] * 1e3:.4f} mm (the defaults: "
               f"{res['default_cost'] * 1e3:.4f} mm)")
     con.print(f"wrote {out_dir / 'tuned.toml'}, {out_dir / 'trials.csv'}, "
-              f"{out_dir / 'tune_cost.png'}")
+              f"{out_dir / 'trials_units.csv'}, {out_dir / 'tune_cost.png'}")

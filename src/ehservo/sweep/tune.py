@@ -20,6 +20,8 @@ The first trial is the controller's default gains (the spec's [controller] const
 law's own values for the searched gains); ``tuned.toml`` is written only when a trial beats
 it (else :class:`NoImprovement`). Ctrl-C (KeyboardInterrupt) writes the trials finished so
 far, and the best of them when it beats the defaults, then raises :class:`TuneInterrupted`.
+On a Dask cluster, a cluster left without any worker for ``no_worker_timeout`` seconds, or a
+trial's task lost with its worker, does the same and raises :class:`TuneClusterLost`.
 
 Optimiser: Optuna's TPE sampler (seeded with the spec's seed). Why Optuna rather than
 scipy.optimize: the cost is a black box over a small box of gains with cliffs (divergence)
@@ -32,7 +34,6 @@ on the flat-then-infinite cost of divergence.
 
 from __future__ import annotations
 
-import copy
 import json
 import math
 import os
@@ -42,14 +43,16 @@ from pathlib import Path
 import numpy as np
 
 from ..io import SignalFileError, read_toml
-from ..io.atomic import atomic_file
-from .arguments import check_scheduler
-from .cluster import _batches
-from .spec import SpecError, SweepSpec
+from .arguments import check_scheduler, check_timeout
+from .cluster import NoWorkerError, _batches, watched
+from .spec import SpecError
 from .storage import _folder_lock, check_out_dir
+from .tune_outputs import TRIAL_UNITS, trial_units, write_outputs
+from .tune_spec import TuneSpec
 from .worker import run_batch
 
-__all__ = ["NoImprovement", "TuneInterrupted", "TuneSpec", "robust_cost", "tune"]
+__all__ = ["TRIAL_UNITS", "NoImprovement", "TuneClusterLost", "TuneInterrupted", "TuneSpec",
+           "robust_cost", "trial_units", "tune", "write_outputs"]
 
 
 class NoImprovement(RuntimeError):
@@ -70,133 +73,48 @@ class TuneInterrupted(KeyboardInterrupt):
         self.result = result
         self.paths = paths
 
-_TUNE_KEYS = {"trials", "runs", "tv_weight", "parallel"}
 
-
-class TuneSpec:
-    """A sweep spec with a ``[tune]`` table, validated (:class:`SpecError` names the key).
-
-    Parameters
-    ----------
-    doc : dict
-        The spec's tables: a sweep spec with one controller plus ``[tune]``; copied.
-    source : str
-        Name of the spec in error messages (the file's path).
+class TuneClusterLost(NoWorkerError):
+    """The Dask cluster lost a trial's runs: it had no worker for ``timeout`` seconds (all
+    died, none restarted), or a task was lost with its worker (``KilledWorker``). The trials
+    finished before are written, as on Ctrl-C.
 
     Attributes
     ----------
-    trials : int
-        Optimiser budget (trials).
-    runs : int
-        Uncertainty draws per trial (the same draws for every trial).
-    tv_weight : float
-        Weight of the input's total variation in the cost [m s].
-    parallel : int
-        Trials evaluated at once.
-    bounds : dict
-        Gain name -> ``(lo, hi)`` search bounds (log scale when lo > 0).
-    base : SweepSpec
-        The sweep spec without ``[tune]``, ``[sweep] runs`` set to ``runs``.
+    reason : str
+        What happened, e.g. ``"no Dask worker for 60 s (all died and none was restarted)"``.
+    scheduler : str
+        The scheduler's address.
+    result : dict or None
+        The result dict of the finished trials (None when none finished).
+    paths : list of pathlib.Path
+        The files written.
+    saved : int
+        Trials finished.
+    total : int
+        The optimiser's budget (trials).
     """
 
-    def __init__(self, doc: dict, source: str = "spec"):
-        doc = copy.deepcopy(doc)
-        if not isinstance(doc, dict) or not isinstance(doc.get("tune"), dict):
-            raise SpecError(f"{source}: missing [tune] table (trials, runs, gain bounds)")
-        t = doc.pop("tune")
-        self.source = source
-        self.trials = t.pop("trials", 40)
-        self.runs = t.pop("runs", 20)
-        self.tv_weight = t.pop("tv_weight", 1e-4)
-        self.parallel = t.pop("parallel", 4)
-        for k, v, lo in (("trials", self.trials, 1), ("runs", self.runs, 1),
-                         ("parallel", self.parallel, 1)):
-            if not (isinstance(v, int) and not isinstance(v, bool) and v >= lo):
-                raise SpecError(f"{source}: [tune] {k}: an integer >= {lo}, got {v!r}")
-        if not (isinstance(self.tv_weight, (int, float)) and not isinstance(self.tv_weight, bool)
-                and math.isfinite(self.tv_weight) and self.tv_weight >= 0):
-            raise SpecError(f"{source}: [tune] tv_weight: a number >= 0 [m s], "
-                            f"got {self.tv_weight!r}")
-        if not t:
-            raise SpecError(f"{source}: [tune]: no gain to search; add e.g. c1 = [10, 400]")
-        self.bounds = {}
-        for k, b in t.items():
-            if not (isinstance(b, list) and len(b) == 2
-                    and all(isinstance(x, (int, float)) and math.isfinite(x) for x in b)
-                    and b[0] < b[1]):
-                raise SpecError(f"{source}: [tune] {k}: bounds [lo, hi] with lo < hi, "
-                                f"got {b!r}")
-            self.bounds[k] = (float(b[0]), float(b[1]))
-        sw = doc.setdefault("sweep", {})
-        if isinstance(sw.get("controller"), list):
-            raise SpecError(f"{source}: [sweep] controller: tune one controller at a time")
-        sw["runs"] = self.runs
-        ctrl = doc.setdefault("controller", {})
-        name = sw.get("controller", "backstepping")
-        for k in self.bounds:
-            if k in ctrl:
-                raise SpecError(f"{source}: [tune] {k}: also set in [controller]; "
-                                "give it in one place")
-            for sub_name, sub in ctrl.items():
-                if isinstance(sub, dict) and k in sub and sub_name.strip().lower().replace(
-                        "-", "_") == str(name).strip().lower().replace("-", "_"):
-                    raise SpecError(f"{source}: [tune] {k}: also set in [controller."
-                                    f"{sub_name}] (it would fix {k} in every trial); give it "
-                                    "in one place")
-        self.doc = doc
-        # validates the sweep part, and the gains at both bounds
-        self.base = SweepSpec(doc, source)
-        for k, (lo, hi) in self.bounds.items():
-            for v in (lo, hi):
-                self.with_gains({k: v})
+    def __init__(self, reason, scheduler, timeout, result, paths, total, out):
+        n = 0 if result is None else len(result["trials"])
+        if out is None:
+            kept = "nothing is written (no out folder)"
+        elif paths:
+            kept = f"written: {', '.join(str(q) for q in paths)}"
+        else:
+            kept = f"nothing is written in {out} (no trial finished)"
+        super().__init__(f"scheduler {scheduler}: {reason}; {n} of {total} trials finished, "
+                         f"{kept}; start workers and run the tuning again (it starts over)",
+                         timeout, n, total, out)
+        self.reason, self.scheduler, self.result, self.paths = reason, scheduler, result, paths
 
-    def with_gains(self, gains: dict, seed: int | None = None) -> SweepSpec:
-        """The sweep spec with ``gains`` as constants of ``[controller]``.
 
-        Parameters
-        ----------
-        gains : dict
-            Gain name -> value (e.g. ``c1`` [1/s]).
-        seed : int or None
-            Another ``[sweep] seed`` (other draws), or None to keep the spec's.
-        """
-        doc = copy.deepcopy(self.doc)
-        doc["controller"].update({k: float(v) for k, v in gains.items()})
-        if seed is not None:
-            doc["sweep"]["seed"] = int(seed)
-        spec = SweepSpec(doc, self.source)
-        ran = spec._options_for("controller", spec.combos[0]["controller"])
-        for k, v in gains.items():  # the runs use these very values
-            if ran.get(k) != float(v):
-                raise SpecError(f"{self.source}: [tune] {k}: the runs would use "
-                                f"{ran.get(k)!r}, not the trial's {float(v)!r}")
-        return spec
+class _Lost(Exception):
+    """Internal: the cluster lost the runs of the trials being evaluated (``reason``)."""
 
-    def fixed_options(self) -> dict:
-        """The controller options the spec fixes (constants of [controller] and
-        [controller.NAME]), name -> value: what ``tuned.toml`` carries beside the gains."""
-        name = self.base.combos[0]["controller"]
-        return {k: v for k, v in self.base._options_for("controller", name).items()
-                if not isinstance(v, dict)}
-
-    def default_gains(self) -> dict | None:
-        """The searched gains' values in the controller the spec builds without them (the
-        law's defaults, given the fixed options), or None when they cannot be read."""
-        from ..simulation import controllers
-
-        name = self.base.combos[0]["controller"]
-        opts = self.base._options_for("controller", name)
-        if any(isinstance(v, dict) for v in opts.values()):
-            return None  # drawn options: no single default controller
-        try:
-            law = controllers.make(name, self.base.nominal_plant(), None, opts).law
-        except (ValueError, TypeError):
-            return None
-        vals = {k: getattr(law, k, None) for k in self.bounds}
-        if not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                   and math.isfinite(v) for v in vals.values()):
-            return None
-        return {k: float(v) for k, v in vals.items()}
+    def __init__(self, reason):
+        super().__init__(reason)
+        self.reason = reason
 
 
 def robust_cost(df, tv_weight: float = 1e-4) -> float:
@@ -224,17 +142,46 @@ def robust_cost(df, tv_weight: float = 1e-4) -> float:
     return e95 + tv_weight * tv95
 
 
-def evaluate(client, specs: list) -> list:
+def evaluate(client, specs: list, no_worker_timeout: float | None = None) -> list:
     """Run every spec of ``specs`` on ``client`` at once; one DataFrame per spec.
 
     Parameters
     ----------
-    client : distributed.Client
-        A connected Dask client.
+    client : distributed.Client or ThreadClient
+        A connected Dask client, or threads of this process.
     specs : list of SweepSpec
         The specs (e.g. one per trial).
+    no_worker_timeout : float or None
+        Seconds [s] a Dask cluster may have no worker at all before the evaluation gives up
+        (default :data:`ehservo.sweep.arguments.NO_WORKER_TIMEOUT_S`).
+
+    Raises
+    ------
+    NoWorkerError
+        When the Dask cluster had no worker for ``no_worker_timeout`` seconds, or a task
+        was lost with its worker (``KilledWorker``): the runs cannot be had.
     """
+    try:
+        return _evaluate(client, specs, check_timeout(no_worker_timeout))
+    except _Lost as exc:
+        raise NoWorkerError(f"scheduler {_address(client)}: {exc.reason}",
+                            check_timeout(no_worker_timeout)) from None
+
+
+#: Dask's exceptions for a task lost with its worker (any other is the task's own error)
+_LOST = {"KilledWorker", "CancelledError", "FutureCancelledError"}
+
+
+def _address(client) -> str:
+    """The scheduler's address of a Dask client (its repr for another client)."""
+    return str(getattr(getattr(client, "scheduler", None), "address", None) or client)
+
+
+def _evaluate(client, specs, timeout):
+    """:func:`evaluate`; :class:`_Lost` when the Dask cluster loses the runs."""
     import pandas as pd
+
+    from ._local import ThreadClient
 
     n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
     futs = []
@@ -244,8 +191,22 @@ def evaluate(client, specs: list) -> list:
         for chunk in _batches(list(range(s.n_runs)), per, n_workers):
             futs.append((j, client.submit(run_batch, doc, chunk, pure=False)))
     rows: list = [[] for _ in specs]
-    for j, f in futs:
-        rows[j] += f.result()
+    if isinstance(client, ThreadClient):  # threads of this process: no worker can die
+        for j, f in futs:
+            rows[j] += f.result()
+    else:
+        spec_of = {f: j for j, f in futs}
+
+        def no_worker():
+            return _Lost(f"no Dask worker for {timeout:g} s (all died and none was "
+                         "restarted)")
+
+        for f, got, exc in watched(client, spec_of, timeout, no_worker):
+            if exc is not None:  # a trial's cost without some of its runs would be wrong
+                what = ("was lost with its Dask worker" if type(exc).__name__ in _LOST
+                        else "failed on the cluster")
+                raise _Lost(f"a task {what} ({type(exc).__name__}: {exc})")
+            rows[spec_of[f]] += got
     return [pd.DataFrame(r).sort_values("run").reset_index(drop=True) for r in rows]
 
 
@@ -255,7 +216,8 @@ def _client(scheduler, workers):
     return connect(scheduler, workers)
 
 
-def tune(spec, out=None, scheduler=None, workers=None, *, progress=None) -> dict:
+def tune(spec, out=None, scheduler=None, workers=None, *, progress=None,
+         no_worker_timeout=None) -> dict:
     """Search the ``[tune]`` gains of ``spec`` for the lowest robust cost.
 
     Parameters
@@ -274,6 +236,10 @@ def tune(spec, out=None, scheduler=None, workers=None, *, progress=None) -> dict
     progress : callable or None
         ``progress(done_trials, total_trials, best_cost)`` (cost [m]), called after each
         group of ``parallel`` trials.
+    no_worker_timeout : float or None
+        On a Dask cluster: seconds [s] with no worker at all (all died, none restarted)
+        before the tuning ends with :class:`TuneClusterLost` (default
+        :data:`ehservo.sweep.arguments.NO_WORKER_TIMEOUT_S`, 60 s).
 
     Returns
     -------
@@ -282,7 +248,8 @@ def tune(spec, out=None, scheduler=None, workers=None, *, progress=None) -> dict
         ``default_cost`` [m] (the controller's own defaults on the same draws: trial 0),
         ``improved`` (True: the best trial beats the defaults) and ``trials`` (DataFrame:
         ``trial``, the gains, ``cost_m`` [m], ``bad_fraction``, ``defaults``: the default
-        gains' trial).
+        gains' trial; ``trials.attrs["units"]``: column -> SI unit, for the columns with a
+        known unit, the gains' as their law declares them).
 
     Raises
     ------
@@ -296,6 +263,11 @@ def tune(spec, out=None, scheduler=None, workers=None, *, progress=None) -> dict
     TuneInterrupted
         (a KeyboardInterrupt) On Ctrl-C, after writing the finished trials (and tuned.toml
         when the best of them beats the defaults).
+    TuneClusterLost
+        (a :class:`~ehservo.sweep.cluster.NoWorkerError`, so a SpecError) When the Dask
+        cluster had no worker for ``no_worker_timeout`` seconds or lost a task with its
+        worker, after writing the finished trials as on Ctrl-C; the message names the
+        scheduler.
     TypeError
         For a ``scheduler`` that is not None, an address or a client.
     OutputPathError
@@ -318,12 +290,13 @@ def tune(spec, out=None, scheduler=None, workers=None, *, progress=None) -> dict
     else:
         ts = TuneSpec(spec)
     check_scheduler(scheduler)
+    timeout = check_timeout(no_worker_timeout)
     if out is None:
-        return _tune(ts, None, scheduler, workers, progress)
+        return _tune(ts, None, scheduler, workers, progress, timeout)
     out = check_out_dir(out)  # before the trials, not after them
     with _folder_lock(out):
         _check_writable(out)
-        return _tune(ts, out, scheduler, workers, progress)
+        return _tune(ts, out, scheduler, workers, progress, timeout)
 
 
 def _check_writable(out: Path):
@@ -343,6 +316,7 @@ def _result(ts, records, default_cost):
     hist = pd.DataFrame(records)
     if not len(hist):
         return None
+    hist.attrs["units"] = trial_units(ts, hist.columns)
     fin = hist[np.isfinite(hist["cost_m"])]
     if not len(fin):
         return {"gains": {}, "cost": math.inf, "default_cost": default_cost, "trials": hist,
@@ -354,7 +328,7 @@ def _result(ts, records, default_cost):
             "improved": not (math.isfinite(default_cost) and cost >= default_cost)}
 
 
-def _tune(ts, out, scheduler, workers, progress):
+def _tune(ts, out, scheduler, workers, progress, timeout):
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -369,9 +343,12 @@ def _tune(ts, out, scheduler, workers, progress):
     records = []
     default_cost = math.nan
     interrupted = False
+    lost = None
+    address = _address(client)
     try:
         if defaults is None:
-            default_cost = robust_cost(evaluate(client, [ts.base])[0], ts.tv_weight)
+            default_cost = robust_cost(_evaluate(client, [ts.base], timeout)[0],
+                                       ts.tv_weight)
         done = 0
         while done < ts.trials:
             k = min(ts.parallel, ts.trials - done)
@@ -380,7 +357,7 @@ def _tune(ts, out, scheduler, workers, progress):
                 warnings.filterwarnings("ignore", message="Fixed parameter")
                 gains = [{g: t.suggest_float(g, lo, hi, log=lo > 0)
                           for g, (lo, hi) in ts.bounds.items()} for t in trials]
-            dfs = evaluate(client, [ts.with_gains(g) for g in gains])
+            dfs = _evaluate(client, [ts.with_gains(g) for g in gains], timeout)
             for t, g, df in zip(trials, gains, dfs, strict=True):
                 c = robust_cost(df, ts.tv_weight)
                 bad = float((df["status"] != "ok").mean())
@@ -395,6 +372,8 @@ def _tune(ts, out, scheduler, workers, progress):
                 progress(done, ts.trials, best)
     except KeyboardInterrupt:
         interrupted = True
+    except _Lost as exc:
+        lost = exc.reason
     finally:
         if cluster is not None or own:
             client.close()
@@ -405,6 +384,9 @@ def _tune(ts, out, scheduler, workers, progress):
         paths = write_outputs(ts, res, out) if out is not None and res is not None else []
         n = 0 if res is None else len(res["trials"])
         raise TuneInterrupted(f"interrupted after {n} of {ts.trials} trials", res, paths)
+    if lost is not None:
+        paths = write_outputs(ts, res, out) if out is not None and res is not None else []
+        raise TuneClusterLost(lost, address, timeout, res, paths, ts.trials, out)
     if not math.isfinite(res["cost"]):
         raise RuntimeError("every trial diverged or failed; narrow the [tune] bounds")
     if out is not None:
@@ -423,62 +405,3 @@ def _best_other(res) -> float:
     c = h.loc[~h["defaults"].astype(bool), "cost_m"].to_numpy(float)
     c = c[np.isfinite(c)]
     return float(c.min()) if len(c) else math.inf
-
-
-def _toml_value(v) -> str:
-    """``v`` (a number, bool or string option) as a TOML value."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(float(v)) if isinstance(v, float) else str(v)
-    return json.dumps(str(v))
-
-
-def _atomic(path: Path, write):
-    with atomic_file(path, force=True, what="tune output") as tmp:
-        write(tmp)
-
-
-def write_outputs(ts: TuneSpec, res: dict, out: Path) -> list:
-    """Write ``tuned.toml`` ([controller] table), ``trials.csv`` and ``tune_cost.png``."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    out.mkdir(parents=True, exist_ok=True)
-    ctrl = ts.base.combos[0]["controller"]
-    const = ts.fixed_options()
-    lines = [f"# ehservo tune: {ctrl}, best of {len(res['trials'])} trials on "
-             f"{ts.runs} draws (seed {ts.base.seed})",
-             f"# robust cost {res['cost']:.6g} m (p95 max |e| + {ts.tv_weight:g} m s x p95 "
-             f"TV(u)); the controller's defaults: {res['default_cost']:.6g} m",
-             "# use: simulate(..., controller_options=tomllib.load(f)['controller'])",
-             "[controller]"]
-    for k, v in {**const, **res["gains"]}.items():
-        lines.append(f"{k} = {_toml_value(v)}")
-    text = "\n".join(lines) + "\n"
-    paths = [out / "trials.csv", out / "tune_cost.png"]
-    _atomic(paths[0], lambda p: res["trials"].to_csv(p, index=False))
-    if res.get("improved", True):
-        paths.insert(0, out / "tuned.toml")
-        _atomic(paths[0], lambda p: p.write_text(text))
-    h = res["trials"]
-    fig, ax = plt.subplots(figsize=(7, 4))
-    c = h["cost_m"].to_numpy(float)
-    fin = np.isfinite(c)
-    ax.plot(h["trial"][fin], c[fin] * 1e3, "o", ms=4, label="trial")
-    ax.plot(h["trial"][~fin], np.full((~fin).sum(), np.nanmax(c[fin]) * 1e3 if fin.any()
-                                      else 1.0), "rx", label="diverged (ruled out)")
-    ax.plot(h["trial"], np.minimum.accumulate(np.where(fin, c, np.inf)) * 1e3, "k-",
-            label="best so far")
-    if math.isfinite(res["default_cost"]):
-        ax.axhline(res["default_cost"] * 1e3, color="C1", ls="--", label="default gains")
-    ax.set_xlabel("trial")
-    ax.set_ylabel("robust cost [mm]")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    _atomic(paths[-1], lambda p: fig.savefig(p, dpi=100))
-    plt.close(fig)
-    return paths
