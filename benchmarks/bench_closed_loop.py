@@ -1,13 +1,14 @@
 """Speed of one 10 s closed-loop run (1 kHz control, RK4 plant, ARD in the loop).
 
-Usage: python benchmarks/bench_closed_loop.py [--ivp-seconds 1.0]
+Usage: python benchmarks/bench_closed_loop.py [--ivp-seconds 1.0] [--repeat 9] [--no-ivp]
 
-Prints the first-call time (compilation or numba's cache), the best of 5 runs of
+Prints the first-call time (compilation or numba's cache), the best of ``--repeat`` runs of
 ``simulate()`` for 10 s of the quintic-after-hold trajectory with backstepping and the ARD,
-the real-time factor, and the ratio against the same loop written in Python around
-``scipy.integrate.solve_ivp`` restarted at each 1 ms tick (same sensors, same ARD, same
-control law; run for ``--ivp-seconds`` and scaled to 10 s). Last, the same runs in one
-thread per CPU against one thread (the compiled loop releases the GIL).
+the real-time factor, the same with at least 6 plant sub-steps per tick (the default before
+issue 21; interleaved, so both see the same load), and the ratio against the same loop
+written in Python around ``scipy.integrate.solve_ivp`` restarted at each 1 ms tick (same
+sensors, same ARD, same control law; run for ``--ivp-seconds`` and scaled to 10 s). Last,
+the same runs in one thread per CPU against one thread (the compiled loop releases the GIL).
 """
 
 from __future__ import annotations
@@ -23,6 +24,9 @@ def main(argv=None):
     ap.add_argument("--ivp-seconds", type=float, default=2.0,
                     help="simulated seconds of the solve_ivp reference, from t = 0 (default 2:"
                          " the 1 s rest and the first second of the move)")
+    ap.add_argument("--repeat", type=int, default=9, help="timed runs of each (default 9)")
+    ap.add_argument("--no-ivp", action="store_true",
+                    help="only the compiled loop's timings (skip solve_ivp and the threads)")
     args = ap.parse_args(argv)
     from scipy.integrate import solve_ivp
 
@@ -36,17 +40,28 @@ def main(argv=None):
     t0 = time.perf_counter()
     simulate(traj, "backstepping", "ard", duration=0.01, metrics_from=0.0)
     first = time.perf_counter() - t0
-    times = []
-    for _ in range(5):
+    # interleaved with the same run at 6 sub-steps per tick (the default minimum before
+    # issue 21), so that both see the same machine load
+    times, times6 = [], []
+    for _ in range(args.repeat):
         t0 = time.perf_counter()
         res = simulate(traj, "backstepping", "ard", duration=10.0)
         times.append(time.perf_counter() - t0)
-    best = min(times)
+        t0 = time.perf_counter()
+        simulate(traj, "backstepping", "ard", duration=10.0, n_sub=6)
+        times6.append(time.perf_counter() - t0)
+    best, best6 = min(times), min(times6)
     print(f"first call (compile or cache load): {first:.2f} s")
-    print(f"10 s closed loop (numba, {res.config['n_sub']} RK4 sub-steps per tick): "
-          f"best {best * 1e3:.1f} ms, "
-          f"median {np.median(times) * 1e3:.1f} ms of 5 -> {10.0 / best:.0f}x real time "
+    print(f"10 s closed loop (numba, at least {res.config['n_sub']} RK4 sub-steps per tick): "
+          f"best {best * 1e3:.1f} ms, median {np.median(times) * 1e3:.1f} ms of "
+          f"{args.repeat} -> {10.0 / best:.0f}x real time "
           f"(mean |e| {res.metrics['mean_abs_error_m'] * 1e6:.1f} um)")
+    print(f"the same with at least 6 sub-steps (the previous default): best "
+          f"{best6 * 1e3:.1f} ms -> {10.0 / best6:.0f}x real time; the default is "
+          f"{best6 / best:.2f}x faster")
+    print("target: >= 1000x real time (<= 10 ms per 10 s run)")
+    if args.no_ivp:
+        return
 
     # the same loop in Python with solve_ivp restarted at each tick
     plant = BenchParams()
@@ -84,7 +99,6 @@ def main(argv=None):
           f"each tick, rtol 1e-8): {ivp:.1f} s per 10 s (measured on the first "
           f"{args.ivp_seconds:g} s, scaled) -> the compiled loop is {ivp / best:.0f}x faster; "
           f"max |y_python - y_numba| over that window {dy * 1e9:.2f} nm")
-    print("target: >= 800x real time (<= 12.5 ms per 10 s run)")
 
     # the compiled loop releases the GIL: simulate() calls in threads run in parallel
     import os

@@ -5,7 +5,10 @@ Run ``python tests/plant/ideal_reference.py --write`` only to regenerate
 from commit 7175266, before the bench imperfections were added, and rewritten once when the
 friction's tanh went to one ``exp`` and the plant's divisions by M, v_s, v_tanh to reciprocals
 (issue 12, a rounding-level change: against 7175266's arrays of these runs, at most 2.4e-17 m
-in y, 8.5e-16 m/s in v and 7.5e-9 Pa in the pressures); the test
+in y, 8.5e-16 m/s in v and 7.5e-9 Pa in the pressures), and rewritten again when the
+integrator started doubling the sub-steps of a tick that crosses the friction's steep zone
+(issue 21 item 2, ``tick_substeps``; tests/CHANGELOG.md: against f94c22c's arrays of these runs
+at most 1.6e-8 m in y and 3.6e-5 relative in the pressures); the test
 ``test_bench_imperfections.py::test_ideal_preset_bit_identical`` recomputes the same runs.
 """
 

@@ -4,7 +4,12 @@ from numba import njit
 from scipy.integrate import solve_ivp
 
 from ehservo.plant import DEFAULT_SUBSTEPS, BenchParams, advance, integrate, rest_state, rhs
-from ehservo.plant.integrate import FLUSH_BELOW, stable_substeps
+from ehservo.plant.integrate import (
+    FLUSH_BELOW,
+    MAX_STABLE_SUBSTEPS,
+    stable_substeps,
+    tick_substeps,
+)
 
 
 def _input(n, seed=0):
@@ -13,15 +18,59 @@ def _input(n, seed=0):
     return 0.3 * np.sin(2 * np.pi * 0.5 * t) + 0.02 * rng.standard_normal(n)
 
 
+def _paper_inputs():
+    """(id, x0, u) of the paper's closed-loop runs: each run's applied input, replayed open
+    loop (the integrator's own accuracy, without the feedback and the ADC quantisation)."""
+    from ehservo.experiments.paper import EXPERIMENTS, run_experiment
+
+    for e in EXPERIMENTS:
+        r = run_experiment(e)
+        yield e.id, np.array([r.y[0], r.v[0], r.p1[0], r.p2[0], 0.0, 0.0]), r.u[:-1].copy()
+
+
+def test_default_within_1um_and_0p1_percent_of_4x_substeps_on_the_paper_runs():
+    # issue 21 item 2's criterion: over the paper's runs (the sine and the quintic, each law)
+    # the default is within 1 um in position and 0.1 % in the pressures (pointwise, relative)
+    # of the same input integrated with 4x the sub-steps; measured (bench_plant_accuracy.py):
+    # at most 0.14 um and 0.024 %
+    p = BenchParams()
+    for name, x0, u in _paper_inputs():
+        a = integrate(x0, u, n_sub=DEFAULT_SUBSTEPS, params=p)
+        b = integrate(x0, u, n_sub=4 * DEFAULT_SUBSTEPS, params=p)
+        assert np.ptp(a[:, 0]) > 0.04, name  # a real motion
+        assert np.max(np.abs(a[:, 0] - b[:, 0])) < 1e-6, name
+        assert np.max(np.abs(a[:, 2:4] - b[:, 2:4]) / b[:, 2:4]) < 1e-3, name
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_default_within_1um_of_4x_substeps_over_10s(seed):
+@pytest.mark.parametrize("n_sub, bound", [(DEFAULT_SUBSTEPS, 2e-6), (6, 1e-6)])
+def test_noisy_input_against_4x_substeps_over_10s(seed, n_sub, bound):
+    # a rougher input than any paper run: white noise on u at every tick, so the velocity
+    # crosses the friction's steep zone (|v| < v_tanh) about every 10 ms. Measured against
+    # 4x the sub-steps: 1.0-1.4 um at the default (4), 0.45-0.66 um with 6 sub-steps (the
+    # default before issue 21); the pressures differ by 0.2-0.3 % with either
     p = BenchParams()
     x0 = rest_state(p)
     u = _input(10_000, seed)
-    a = integrate(x0, u, n_sub=DEFAULT_SUBSTEPS, params=p)
-    b = integrate(x0, u, n_sub=4 * DEFAULT_SUBSTEPS, params=p)
+    a = integrate(x0, u, n_sub=n_sub, params=p)
+    b = integrate(x0, u, n_sub=4 * n_sub, params=p)
     assert np.ptp(a[:, 0]) > 0.05  # a real motion
-    assert np.max(np.abs(a[:, 0] - b[:, 0])) < 1e-6
+    assert np.max(np.abs(a[:, 0] - b[:, 0])) < bound
+
+
+def test_friction_zone_crossing_doubles_the_substeps():
+    arr = BenchParams().to_array()
+    n = DEFAULT_SUBSTEPS
+    # at rest, or moving fast far from v = 0: the minimum
+    assert tick_substeps(0.0, 0.0, 0.0, 1e-3, n, arr) == n
+    assert tick_substeps(0.0, 0.05, 5.0, 1e-3, n, arr) == n
+    # a reversal through the steep zone within the tick (|dv| = 5 mm/s > v_tanh): doubled
+    assert tick_substeps(0.0, 0.002, -5.0, 1e-3, n, arr) == 2 * n
+    # a slow drift inside the zone (|dv| < v_tanh) is resolved by the minimum
+    assert tick_substeps(0.0, 0.0005, -0.5, 1e-3, n, arr) == n
+    # never beyond the cap, nor below a caller's larger minimum
+    assert tick_substeps(0.0, 0.002, -5.0, 1e-3, 150, arr) == MAX_STABLE_SUBSTEPS
+    assert tick_substeps(0.0, 0.002, -5.0, 1e-3, 500, arr) == 500
 
 
 @pytest.mark.parametrize("u_push", [1.0, -1.0, 0.3])
@@ -52,8 +101,6 @@ def test_stability_bound_rises_near_the_stops():
 
 
 def test_stability_bound_is_capped_for_absurd_parameters():
-    from ehservo.plant.integrate import MAX_STABLE_SUBSTEPS
-
     arr = BenchParams(M=1e-9).to_array()  # would ask for ~2e10 sub-steps per tick
     assert stable_substeps(0.0, 0.0, 1e-3, arr) == MAX_STABLE_SUBSTEPS
 

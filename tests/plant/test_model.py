@@ -45,7 +45,9 @@ def test_mass_balance_closed_valves():
     """u = 0, no leakage: p_i - p_i0 = -beta ln(V_i / V_i0) (integral of dp = -beta dV / V)."""
     p = BenchParams(C_leak=0.0)
     x0 = np.array([0.01, 0.3, 40e5, 30e5, 0.0, 0.0])
-    X = integrate(x0, np.zeros(200), params=p)
+    # 8 sub-steps: the identity is the model's; the integrator's own error adds to the
+    # residual as h^4 (at the default 4 sub-steps 1.9 Pa, at 8 0.1 Pa)
+    X = integrate(x0, np.zeros(200), n_sub=8, params=p)
     v1, v2 = p.volumes(X[:, 0])
     assert np.ptp(X[:, 0]) > 5e-5  # it really moves
     r1 = X[:, 2] - x0[2] + p.beta * np.log(v1 / v1[0])

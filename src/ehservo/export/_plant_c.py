@@ -1,7 +1,8 @@
 """C99 template of the bench plant (double precision), mirroring :mod:`ehservo.plant`
-(``model.rhs_scalar``, ``hydraulics``, ``integrate.advance`` and ``stable_substeps``,
-``hydraulics.spool_play``) operation by operation: compiled with ``-ffp-contract=off`` it
-gives the numba kernels' numbers to within libm rounding (the same exp / sqrt / ceil).
+(``model.rhs_scalar``, ``hydraulics``, ``integrate.advance``, ``stable_substeps`` and
+``tick_substeps``, ``hydraulics.spool_play``) operation by operation: compiled with
+``-ffp-contract=off`` it gives the numba kernels' numbers to within libm rounding (the same
+exp / sqrt / ceil).
 
 Used by the plant FMU (:func:`ehservo.export.export_fmu` with ``plant=``); the generated
 ``ehservo_plant.h`` / ``.c`` have the exporter's shape: a params struct with the
@@ -165,17 +166,35 @@ int ehservo_plant_stable_substeps(const ehservo_plant_params *p, double y, doubl
     const double fs = p->F_S;
     const double lam_f = (py_max(fc, fs) / p->v_tanh + fabs(fs - fc) / p->v_s + p->b) / M;
     const double lam_h = sqrt(beta * S * S / M * (1.0 / v_small + 1.0 / v_big));
-    double lam = py_max(py_max(lam_p, lam_f), py_max(lam_h, p->omega_v));
+    double lam = py_max(lam_p, py_max(lam_h, p->omega_v));
     double n;
     if (yb > half - 1e-3) {
         lam = py_max(lam, p->c_stop / M + sqrt(p->k_stop / M));
     }
-    n = lam * dt / 2.5;
+    /* RK4's real-axis limit is 2.785: margin 2.5, 2.7 for the friction's (larger) bound */
+    n = py_max(lam * dt / 2.5, lam_f * dt / 2.7);
     if (!(n < (double)I_MAX_SUB)) {
         return I_MAX_SUB;
     }
     n = ceil(n);
     return n > 1.0 ? (int)n : 1;
+}
+
+int ehservo_plant_tick_substeps(const ehservo_plant_params *p, double y, double v, double a,
+                                double dt, int n_min)
+{
+    /* the stability bound, doubled for a tick that crosses the friction's steep zone */
+    const int n_st = ehservo_plant_stable_substeps(p, y, v, dt);
+    const double vt = p->v_tanh;
+    const double zone = p->v_s + 3.0 * vt;
+    const double dv = a * dt;
+    const double v1 = v + dv;
+    int n = n_min > n_st ? n_min : n_st;
+    if (py_min(v, v1) < zone && py_max(v, v1) > -zone && fabs(dv) > vt) {
+        const int cap = n > I_MAX_SUB ? n : I_MAX_SUB;
+        n = 2 * n < cap ? 2 * n : cap;
+    }
+    return n;
 }
 
 void ehservo_plant_advance(ehservo_plant_state *s, double u_in, double dt)
@@ -184,7 +203,7 @@ void ehservo_plant_advance(ehservo_plant_state *s, double u_in, double dt)
     double *x = s->x;
     double a[6], b[6], c[6], d[6], t[6];
     double u, h, h2, h6;
-    int i, j, n_sub, n_st;
+    int i, j, n_sub;
     {   /* spool_play: the valve's input play, per held input */
         const double hh = 0.5 * p->hysteresis;
         if (hh <= 0.0) {
@@ -195,13 +214,15 @@ void ehservo_plant_advance(ehservo_plant_state *s, double u_in, double dt)
         }
         s->w = u;
     }
-    n_st = ehservo_plant_stable_substeps(p, x[0], x[1], dt);
-    n_sub = s->n_sub > n_st ? s->n_sub : n_st;
+    ehservo_plant_rhs(p, x, u, a);
+    n_sub = ehservo_plant_tick_substeps(p, x[0], x[1], a[1], dt, s->n_sub);
     h = dt / (double)n_sub;
     h2 = 0.5 * h;
     h6 = h / 6.0;
     for (i = 0; i < n_sub; ++i) {
-        ehservo_plant_rhs(p, x, u, a);
+        if (i > 0) {
+            ehservo_plant_rhs(p, x, u, a);
+        }
         for (j = 0; j < 6; ++j) {
             t[j] = x[j] + h2 * a[j];
         }
@@ -317,7 +338,8 @@ def plant_module(plant: BenchParams, meta: dict) -> CModule:
 
 /* The bench plant of ehservo.plant: state x = [y (m), v (m/s), p1 (Pa), p2 (Pa), xs (-),
    vs (1/s)], input u (normalised valve input, held over each advance() interval), fixed-step
-   RK4 with at least n_sub sub-steps (raised to the stability bound), pressures clamped to
+   RK4 with at least n_sub sub-steps (raised to the stability bound, doubled across the
+   friction's steep zone: tick_substeps), pressures clamped to
    [p_min, pP]. Mirrors ehservo.plant.integrate.advance operation by operation. */
 
 typedef double ehservo_plant_real;
@@ -344,6 +366,9 @@ void {st}_rest(const {st}_params *p, double y, double x[6]);
 int {st}_init({st}_state *s, const {st}_params *p, double y0, int n_sub);
 void {st}_rhs(const {st}_params *p, const double x[6], double u, double dx[6]);
 int {st}_stable_substeps(const {st}_params *p, double y, double v, double dt);
+/* sub-steps of one tick from (y [m], v [m/s], a = dv/dt [m/s^2]), at least n_min */
+int {st}_tick_substeps(const {st}_params *p, double y, double v, double a, double dt,
+                       int n_min);
 /* the state over dt [s] under the held input u [-] (through the play) */
 void {st}_advance({st}_state *s, double u, double dt);
 

@@ -62,12 +62,17 @@ __all__ = ["DEFAULT_SUBSTEPS", "FLUSH_BELOW", "MAX_STABLE_SUBSTEPS", "advance", 
            "integrate"]
 
 #: minimum RK4 sub-steps per 1 ms tick (raised per tick by :func:`stable_substeps`)
-DEFAULT_SUBSTEPS = 6
+DEFAULT_SUBSTEPS = 4
 #: state components smaller in magnitude than this are set to 0 after each tick (SI units;
 #: keeps subnormal floats out of the arithmetic)
 FLUSH_BELOW = 1e-150
 #: RK4 is stable on the negative real axis for lambda h > -2.785; margin kept below it
 _RK4_REAL_LIMIT = 2.5
+#: the same for the dry friction's slope, whose estimate is the larger upper bound: at v = 0
+#: the plant's fastest mode, friction coupled with the hydraulic stiffness, is -9.9e3 1/s on
+#: the paper bench against the slope's 1.06e4 (eigenvalues of the Jacobian), so |lambda| h
+#: stays below 2.5 at the 4 sub-steps this limit allows there
+_RK4_FRICTION_LIMIT = 2.7
 #: most sub-steps the stability bound may ask for per tick: the paper bench needs about 20
 #: at an end stop; parameters needing more (e.g. a mass of 1e-9 kg) are beyond a fixed-step
 #: RK4 at this tick, and such a run diverges (and says so) instead of hanging
@@ -85,7 +90,8 @@ def stable_substeps(y, v, dt, p):
     v_tanh + |F_S - F_C| / v_s + b) / M``; the hydraulic mode ``sqrt(beta S^2 / M (1/V1 +
     1/V2))``; the spool ``omega_v``; the end stop ``c_stop / M + sqrt(k_stop / M)`` once
     within 1 mm of it. The largest, times ``dt``, over 2.5 (RK4's real-axis limit is
-    2.785), rounded up, at most :data:`MAX_STABLE_SUBSTEPS`.
+    2.785; 2.7 for the friction's slope, :data:`_RK4_FRICTION_LIMIT`), rounded up, at most
+    :data:`MAX_STABLE_SUBSTEPS`.
 
     Parameters
     ----------
@@ -119,13 +125,56 @@ def stable_substeps(y, v, dt, p):
     fs = p[I_FS]
     lam_f = (max(fc, fs) / p[I_VTANH] + abs(fs - fc) / p[I_VS] + p[I_B]) / M
     lam_h = np.sqrt(beta * S * S / M * (1.0 / v_small + 1.0 / v_big))
-    lam = max(max(lam_p, lam_f), max(lam_h, p[I_WV]))
+    lam = max(lam_p, max(lam_h, p[I_WV]))
     if yb > half - 1e-3:
         lam = max(lam, p[I_CSTOP] / M + np.sqrt(p[I_KSTOP] / M))
-    n = lam * dt / _RK4_REAL_LIMIT
+    n = max(lam * dt / _RK4_REAL_LIMIT, lam_f * dt / _RK4_FRICTION_LIMIT)
     if not n < MAX_STABLE_SUBSTEPS:  # also NaN
         return MAX_STABLE_SUBSTEPS
     return max(int(np.ceil(n)), 1)
+
+
+@njit(cache=True, error_model="numpy")
+def tick_substeps(y, v, a, dt, n_sub, p):
+    """RK4 sub-steps of one tick: ``max(n_sub, stable_substeps)``, doubled across the friction.
+
+    The dry friction of eq. (8) (corrected) changes over two velocity scales, ``v_tanh``
+    (the tanh smoothing) and ``v_s`` (Stribeck). A tick whose velocity, extrapolated from
+    its start with the acceleration ``a`` (``v`` to ``v + a dt``), comes within
+    ``v_s + 3 v_tanh`` of zero while changing by more than ``v_tanh`` crosses the steep part
+    of the friction law faster than a fixed step resolves it: that tick takes twice the
+    sub-steps (at most ``max(n_sub, MAX_STABLE_SUBSTEPS)``). On the paper's runs this is 1-7 %
+    of the ticks, and halves the worst error against a 4x-sub-step reference
+    (``benchmarks/bench_plant_accuracy.py``).
+
+    Parameters
+    ----------
+    y : float
+        Position from mid-stroke [m].
+    v : float
+        Velocity [m/s].
+    a : float
+        Acceleration dv/dt at the tick's start [m/s^2].
+    dt : float
+        Tick [s].
+    n_sub : int
+        The caller's minimum number of sub-steps.
+    p : numpy.ndarray
+        Shape (N_PARAMS,) float64 parameter array.
+
+    Returns
+    -------
+    int
+        The tick's number of sub-steps, >= 1.
+    """
+    n = max(n_sub, stable_substeps(y, v, dt, p))
+    vt = p[I_VTANH]
+    zone = p[I_VS] + 3.0 * vt
+    dv = a * dt
+    v1 = v + dv
+    if min(v, v1) < zone and max(v, v1) > -zone and abs(dv) > vt:
+        n = min(2 * n, max(n, MAX_STABLE_SUBSTEPS))
+    return n
 
 
 @njit(cache=True, error_model="numpy")
@@ -198,7 +247,7 @@ def advance_from(x, u, dt, n_sub, p, f0, f1, f2, f3, f4):
     numpy.ndarray
         ``x``, the same array.
     """
-    n_sub = max(n_sub, stable_substeps(x[0], x[1], dt, p))
+    n_sub = tick_substeps(x[0], x[1], f1, dt, n_sub, p)
     h = dt / n_sub
     h2 = 0.5 * h
     h6 = h / 6.0

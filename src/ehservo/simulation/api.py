@@ -122,6 +122,12 @@ def _interruptible(kernel, *args):
     return box["out"]
 
 
+#: plant sub-steps (ticks x n_sub) above which simulate() runs the kernel in a worker thread
+#: so that Ctrl-C interrupts it at once; a shorter run (under about 0.5 s of compiled loop)
+#: is called directly, which saves the thread's start (about 1 ms, a tenth of a 10 s run)
+INTERRUPTIBLE_ABOVE = 2_000_000
+
+
 def closed_loop(*args):
     """The compiled closed loop (``_kernels.closed_loop``), interruptible by Ctrl-C."""
     return _interruptible(_closed_loop_kernel, *args)
@@ -284,7 +290,8 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     noise = np.ascontiguousarray(sensors.noise_block(n))
     rec = np.full((n, len(REC_COLUMNS)), np.nan)
     est = np.full((n, len(ctrl.estimate_names())), np.nan)
-    completed = closed_loop(ref, x_init, plant.to_array(), n_sub, dt, ctrl.model_array(),
+    run = closed_loop if n * n_sub > INTERRUPTIBLE_ABOVE else _closed_loop_kernel
+    completed = run(ref, x_init, plant.to_array(), n_sub, dt, ctrl.model_array(),
                             ctrl.code, ctrl.gains_array(), dkind, diff.kernel_params(),
                             np.asarray(diff.initial_state()), noise, sensors.adc_array(),
                             float(sensors.sp.adc_bits), bool(delay), rec,
