@@ -32,7 +32,7 @@ def test_default_within_1um_and_0p1_percent_of_4x_substeps_on_the_paper_runs():
     # issue 21 item 2's criterion: over the paper's runs (the sine and the quintic, each law)
     # the default is within 1 um in position and 0.1 % in the pressures (pointwise, relative)
     # of the same input integrated with 4x the sub-steps; measured (bench_plant_accuracy.py):
-    # at most 0.14 um and 0.024 %
+    # at most 0.19 um and 0.054 % (0.33 um and 0.098 % without tick_substeps' doubling)
     p = BenchParams()
     for name, x0, u in _paper_inputs():
         a = integrate(x0, u, n_sub=DEFAULT_SUBSTEPS, params=p)
@@ -64,13 +64,13 @@ def test_friction_zone_crossing_doubles_the_substeps():
     # at rest, or moving fast far from v = 0: the minimum
     assert tick_substeps(0.0, 0.0, 0.0, 1e-3, n, arr) == n
     assert tick_substeps(0.0, 0.05, 5.0, 1e-3, n, arr) == n
-    # a reversal through the steep zone within the tick (|dv| = 5 mm/s > v_tanh): doubled
-    assert tick_substeps(0.0, 0.002, -5.0, 1e-3, n, arr) == 2 * n
-    # a slow drift inside the zone (|dv| < v_tanh) is resolved by the minimum
-    assert tick_substeps(0.0, 0.0005, -0.5, 1e-3, n, arr) == n
+    # a reversal through the steep zone within the tick (|dv| = 20 mm/s > v_s): doubled
+    assert tick_substeps(0.0, 0.005, -20.0, 1e-3, n, arr) == 2 * n
+    # a slower change inside the zone (|dv| = 5 mm/s < v_s) is resolved by the minimum
+    assert tick_substeps(0.0, 0.002, -5.0, 1e-3, n, arr) == n
     # never beyond the cap, nor below a caller's larger minimum
-    assert tick_substeps(0.0, 0.002, -5.0, 1e-3, 150, arr) == MAX_STABLE_SUBSTEPS
-    assert tick_substeps(0.0, 0.002, -5.0, 1e-3, 500, arr) == 500
+    assert tick_substeps(0.0, 0.005, -20.0, 1e-3, 150, arr) == MAX_STABLE_SUBSTEPS
+    assert tick_substeps(0.0, 0.005, -20.0, 1e-3, 500, arr) == 500
 
 
 @pytest.mark.parametrize("u_push", [1.0, -1.0, 0.3])

@@ -190,7 +190,7 @@ int ehservo_plant_tick_substeps(const ehservo_plant_params *p, double y, double 
     const double dv = a * dt;
     const double v1 = v + dv;
     int n = n_min > n_st ? n_min : n_st;
-    if (py_min(v, v1) < zone && py_max(v, v1) > -zone && fabs(dv) > vt) {
+    if (py_min(v, v1) < zone && py_max(v, v1) > -zone && fabs(dv) > py_max(p->v_s, vt)) {
         const int cap = n > I_MAX_SUB ? n : I_MAX_SUB;
         n = 2 * n < cap ? 2 * n : cap;
     }

@@ -141,11 +141,12 @@ def tick_substeps(y, v, a, dt, n_sub, p):
     The dry friction of eq. (8) (corrected) changes over two velocity scales, ``v_tanh``
     (the tanh smoothing) and ``v_s`` (Stribeck). A tick whose velocity, extrapolated from
     its start with the acceleration ``a`` (``v`` to ``v + a dt``), comes within
-    ``v_s + 3 v_tanh`` of zero while changing by more than ``v_tanh`` crosses the steep part
-    of the friction law faster than a fixed step resolves it: that tick takes twice the
-    sub-steps (at most ``max(n_sub, MAX_STABLE_SUBSTEPS)``). On the paper's runs this is 1-7 %
-    of the ticks, and halves the worst error against a 4x-sub-step reference
-    (``benchmarks/bench_plant_accuracy.py``).
+    ``v_s + 3 v_tanh`` of zero while changing by more than ``max(v_s, v_tanh)`` crosses the
+    steep part of the friction law faster than a fixed step resolves it (a reversal of the
+    sine): that tick takes twice the sub-steps (at most ``max(n_sub,
+    MAX_STABLE_SUBSTEPS)``). On the paper's runs this is 0-4.4 % of the ticks, and it
+    lowers the worst difference from a 4x-sub-step reference at the default from 0.33 to
+    0.19 um and from 0.098 to 0.054 % in the pressures (``benchmarks/bench_plant_accuracy.py``).
 
     Parameters
     ----------
@@ -172,7 +173,7 @@ def tick_substeps(y, v, a, dt, n_sub, p):
     zone = p[I_VS] + 3.0 * vt
     dv = a * dt
     v1 = v + dv
-    if min(v, v1) < zone and max(v, v1) > -zone and abs(dv) > vt:
+    if min(v, v1) < zone and max(v, v1) > -zone and abs(dv) > max(p[I_VS], vt):
         n = min(2 * n, max(n, MAX_STABLE_SUBSTEPS))
     return n
 
