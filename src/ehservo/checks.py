@@ -31,8 +31,8 @@ MAX_DURATION_S = 3600.0
 MAX_SUBSTEPS = 1000
 #: most plant RK4 sub-steps in one ``simulate`` call (ticks x ``n_sub``): 1e8 take about a
 #: minute (measured 0.48 us per sub-step), the longest a compiled loop may keep running after
-#: Ctrl-C has interrupted the call; the longest default run (3600 s at 1 kHz, n_sub = 6)
-#: needs 2.2e7
+#: Ctrl-C has interrupted the call; the longest default run (3600 s at 1 kHz, n_sub = 4)
+#: needs 1.4e7
 MAX_RK4_STEPS = 100_000_000
 
 

@@ -6,16 +6,22 @@ The closed loop (1 kHz) calls :func:`advance` once per tick from numba::
     x = rest_state()                         # (6,) float64
     for k in range(n):                       # inside an @njit loop
         u = controller(...)                  # held constant over the tick (ZOH)
-        advance(x, u, 1e-3, 6, p)            # x updated in place to t + 1 ms
+        advance(x, u, 1e-3, 4, p)            # x updated in place to t + 1 ms
 
-Default: 6 sub-steps per 1 ms (h = 167 us): on a 10 s noisy-sine input the position stays
-within 1 um of the same run with 4x the sub-steps (tests/plant/test_integrate.py; about 0.7 um,
-set by the Stribeck/tanh friction near v = 0, whose slope F_S / v_tanh / M ~ 1e4 1/s is the
-stiffest term away from the end stops). ``n_sub`` is a *minimum*: each tick raises it to the
-RK4 stability bound :func:`stable_substeps` of the current state, so near the end stops (the
-small chamber's regularised orifice has an eigenvalue near -4.7e4 1/s there, and RK4 is
-stable only for |lambda| h < 2.78) the tick takes about 20 sub-steps and contact stays
-stable whatever ``n_sub`` is.
+Default: 4 sub-steps per 1 ms (h = 250 us), the fewest RK4 keeps stable away from the end
+stops: the Stribeck/tanh friction near v = 0, whose slope F_S / v_tanh / M ~ 1e4 1/s is the
+stiffest term there (coupled with the hydraulic stiffness, the plant's fastest mode at v = 0
+is -9.9e3 1/s, |lambda| h = 2.48 against RK4's 2.785). A tick whose velocity reverses through
+the friction's steep zone takes twice the sub-steps (:func:`tick_substeps`). Accuracy: over
+the paper's runs (each run's input replayed open loop) the position stays within 0.19 um and
+the pressures within 0.054 % of the same input with 4x the sub-steps (issue 21's criterion:
+1 um, 0.1 %; ``benchmarks/bench_plant_accuracy.py``, tests/plant/test_integrate.py); on a
+rougher 10 s noisy-sine input (white noise on u at every tick) 1.0-1.4 um (0.45-0.66 um
+with 6 sub-steps, the default before issue 21). ``n_sub`` is a *minimum*: each tick raises
+it to the RK4 stability bound :func:`stable_substeps` of the current state, so near the end
+stops (the small chamber's regularised orifice has an eigenvalue near -4.7e4 1/s there, and
+RK4 is stable only for |lambda| h < 2.78) the tick takes about 20 sub-steps and contact
+stays stable whatever ``n_sub`` is.
 
 Subnormal floats: under a constant input the spool velocity (and at rest the piston's)
 decays exponentially into subnormal numbers, whose arithmetic is ~100x slower on x86; the
@@ -193,7 +199,8 @@ def advance(x, u, dt, n_sub, p):
         Interval [s] (1e-3 for the 1 kHz loop).
     n_sub : int
         Minimum number of RK4 sub-steps; raised to :func:`stable_substeps` of the state at
-        the start of the tick (step ``dt / max(n_sub, stable_substeps)``).
+        the start of the tick and doubled across the friction's steep zone
+        (:func:`tick_substeps`; step ``dt`` over that count).
     p : numpy.ndarray
         Shape (N_PARAMS,) float64 parameter array (``BenchParams.to_array()``).
 
@@ -229,7 +236,7 @@ def advance_from(x, u, dt, n_sub, p, f0, f1, f2, f3, f4):
     dt : float
         Interval [s].
     n_sub : int
-        Minimum number of RK4 sub-steps (raised to :func:`stable_substeps`).
+        Minimum number of RK4 sub-steps (raised by :func:`tick_substeps`).
     p : numpy.ndarray
         Shape (N_PARAMS,) float64 parameter array (``BenchParams.to_array()``).
     f0 : float
@@ -315,7 +322,7 @@ def integrate(x0, u_sequence, *, dt=1e-3, n_sub=DEFAULT_SUBSTEPS, params=None):
         Control period [s] (the ZOH interval), finite and > 0.
     n_sub : int
         Minimum RK4 sub-steps per interval, an integer >= 1 (raised per interval to the
-        stability bound, :func:`stable_substeps`).
+        stability bound and doubled across the friction's steep zone, :func:`tick_substeps`).
     params : BenchParams, dict, numpy.ndarray or None
         The bench (default: the paper's); an array is ``BenchParams.to_array()``'s layout.
 

@@ -195,10 +195,13 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     dt : float
         Control period [s], > 0 (1 kHz on the bench).
     n_sub : int
-        RK4 sub-steps of the plant per tick, an integer from 1 to
+        Minimum RK4 sub-steps of the plant per tick (default 4; each tick raises it where the
+        plant is stiff, :func:`ehservo.plant.integrate.tick_substeps`), an integer from 1 to
         ``ehservo.checks.MAX_SUBSTEPS`` (1000); ticks times ``n_sub`` at most
         ``ehservo.checks.MAX_RK4_STEPS`` (1e8, about a minute of compiled loop). Ctrl-C
-        interrupts a call from the main thread at once (KeyboardInterrupt).
+        interrupts a call from the main thread at once (KeyboardInterrupt) when the run is
+        longer than ``INTERRUPTIBLE_ABOVE`` plant sub-steps (2e6, about half a second);
+        a shorter one ends first.
     delay : bool
         One-sample computation delay (u_k applied from t_(k+1)).
     sensor_params : SensorParams, optional
@@ -288,14 +291,17 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
               else check_state_vector("x0", x0, N_STATES))
     sensors = Sensors(plant, seed, sensor_params or SensorParams())
     noise = np.ascontiguousarray(sensors.noise_block(n))
-    rec = np.full((n, len(REC_COLUMNS)), np.nan)
-    est = np.full((n, len(ctrl.estimate_names())), np.nan)
+    # the kernel writes every row of the ticks it completes; the rest is set to NaN after it
+    rec = np.empty((n, len(REC_COLUMNS)))
+    est = np.empty((n, len(ctrl.estimate_names())))
     run = closed_loop if n * n_sub > INTERRUPTIBLE_ABOVE else _closed_loop_kernel
     completed = run(ref, x_init, plant.to_array(), n_sub, dt, ctrl.model_array(),
                             ctrl.code, ctrl.gains_array(), dkind, diff.kernel_params(),
                             np.asarray(diff.initial_state()), noise, sensors.adc_array(),
                             float(sensors.sp.adc_bits), bool(delay), rec,
                             ctrl.initial_state(), ctrl.integral_array(), est)
+    rec[completed:] = np.nan
+    est[completed:] = np.nan
     cols = {name: rec[:, i] for i, name in enumerate(REC_COLUMNS)}
     hold = trajectory.hold_mask(t, settle=static_settle) if hasattr(trajectory,
                                                                    "hold_mask") else None
