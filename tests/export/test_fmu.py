@@ -181,7 +181,10 @@ def test_plant_fmu_is_the_plant(fmus, tmp_path, area_ratio):
     assert np.array_equal(np.array(rows), ref[:, :4])
     got = _simulate(res.path, {"u": u}, n, ["y", "v", "p1", "p2"])
     scale = np.abs(ref[:n, :4]).max(axis=0)
-    assert np.all(np.abs(got - ref[:n, :4]).max(axis=0) <= 1e-12 * scale)
+    # the piston hits the end stop at 0.14 m/s near tick 1560, where the steps' few-ulp
+    # jitter is amplified: measured 1.2e-12 of the range in v, 2.4e-13 in p1 (integrate()
+    # itself stepped by the same jittered steps gives the same numbers)
+    assert np.all(np.abs(got - ref[:n, :4]).max(axis=0) <= 1e-11 * scale)
 
 
 COSIM = [("sine", "desired_compensation"), ("quintic", "desired_compensation"),

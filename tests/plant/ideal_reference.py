@@ -8,7 +8,7 @@ friction's tanh went to one ``exp`` and the plant's divisions by M, v_s, v_tanh 
 in y, 8.5e-16 m/s in v and 7.5e-9 Pa in the pressures), and rewritten again when the
 integrator started doubling the sub-steps of a tick that crosses the friction's steep zone
 (issue 21 item 2, ``tick_substeps``; tests/CHANGELOG.md: against f94c22c's arrays of these runs
-at most 1.6e-8 m in y and 3.6e-5 relative in the pressures; the -exact runs unchanged); the test
+at most 1.6e-8 m in y and 3.6e-5 relative in the pressures); the test
 ``test_bench_imperfections.py::test_ideal_preset_bit_identical`` recomputes the same runs.
 """
 

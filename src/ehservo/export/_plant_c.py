@@ -72,9 +72,8 @@ static double spool_accel(double xs, double vs, double u, const ehservo_plant_pa
     const double us = py_min(py_max(u, -1.0), 1.0) - p->null_bias;
     const double w = p->omega_v;
     const double z = p->zeta_v;
-    const double r = p->rate_v;
-    const double q = w * (us - xs) / (2.0 * z);
-    const double qr = q / r;
+    const double q = (us - xs) * (w / (2.0 * z));
+    const double qr = q * (1.0 / p->rate_v);
     const double vd = q / sqrt(1.0 + qr * qr);
     return 2.0 * z * w * (vd - vs);
 }
@@ -102,7 +101,7 @@ void ehservo_plant_rhs(const ehservo_plant_params *p, const double x[6], double 
     const double beta = p->beta;
     const double ar = p->area_ratio;   /* single rod: A2 = ar S (docs/single-rod.md) */
     const double a2 = S * ar;
-    double q1, q2, ql, v0, v02, vmin, v1, v2, dp1, dp2, force, fc, stribeck, fric;
+    double q1, q2, ql, v0, v02, vmin, v1, v2, bv, dp1, dp2, force, fc, stribeck, fric;
     {   /* valve_flows */
         const double xx = py_min(py_max(xs, -1.0), 1.0);
         const double rt = (double)p->n_valves * p->R;
@@ -126,8 +125,9 @@ void ehservo_plant_rhs(const ehservo_plant_params *p, const double x[6], double 
     vmin = 0.1 * p->V_D;
     v1 = py_max(v0 + S * y, vmin);
     v2 = py_max(v02 - a2 * y, vmin);
-    dp1 = beta / v1 * (q1 - S * v - ql);
-    dp2 = beta / v2 * (-q2 + S * ar * v + ql);
+    bv = beta / (v1 * v2);   /* one division: beta / V1 = bv V2, beta / V2 = bv V1 */
+    dp1 = bv * v2 * (q1 - S * v - ql);
+    dp2 = bv * v1 * (-q2 + S * ar * v + ql);
     if ((p1 <= p->p_min && dp1 < 0.0) || (p1 >= p->pP && dp1 > 0.0)) {
         dp1 = 0.0;
     }

@@ -102,9 +102,10 @@ def rhs_scalar(y, v, p1, p2, xs, vs, u, p):
         q2 += l2
     ql = p[I_CLEAK] * (p1 - p2)
     v1, v2 = chamber_volumes(y, p)
-    dp1 = beta / v1 * (q1 - S * v - ql)
+    bv = beta / (v1 * v2)  # one division for beta / V1 = bv V2 and beta / V2 = bv V1
+    dp1 = bv * v2 * (q1 - S * v - ql)
     ar = p[I_AR]  # single rod: A2 = ar S (docs/single-rod.md); ar = 1 is bit-identical
-    dp2 = beta / v2 * (-q2 + S * ar * v + ql)
+    dp2 = bv * v1 * (-q2 + S * ar * v + ql)
     # one-sided derivatives keep p in [p_min, pP] (cavitation floor / supply ceiling)
     pmin = p[I_PMIN]
     pP = p[I_PP]
