@@ -64,7 +64,7 @@ X = IntEnum("X", STATE_NAMES, start=0)
 N_STATES = len(STATE_NAMES)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def rhs_scalar(y, v, p1, p2, xs, vs, u, p):
     """Plant derivatives as a tuple of 6 floats (no allocation; for numba callers).
 
