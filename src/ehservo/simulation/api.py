@@ -123,8 +123,9 @@ def _interruptible(kernel, *args):
 
 
 #: plant sub-steps (ticks x n_sub) above which simulate() runs the kernel in a worker thread
-#: so that Ctrl-C interrupts it at once; a shorter run (under about 0.5 s of compiled loop)
-#: is called directly, which saves the thread's start (about 1 ms, a tenth of a 10 s run)
+#: so that Ctrl-C interrupts it at once; a shorter run (about 0.3 s of compiled loop, up to
+#: 5x that where the stability bound raises the sub-steps, e.g. held at an end stop) is
+#: called directly, which saves the thread's start (about 1 ms, a tenth of a 10 s run)
 INTERRUPTIBLE_ABOVE = 2_000_000
 
 
@@ -200,8 +201,8 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
         ``ehservo.checks.MAX_SUBSTEPS`` (1000); ticks times ``n_sub`` at most
         ``ehservo.checks.MAX_RK4_STEPS`` (1e8, about a minute of compiled loop). Ctrl-C
         interrupts a call from the main thread at once (KeyboardInterrupt) when the run is
-        longer than ``INTERRUPTIBLE_ABOVE`` plant sub-steps (2e6, about half a second);
-        a shorter one ends first.
+        longer than ``INTERRUPTIBLE_ABOVE`` plant sub-steps (2e6, about 0.3 s of compiled
+        loop); a shorter one ends first.
     delay : bool
         One-sample computation delay (u_k applied from t_(k+1)).
     sensor_params : SensorParams, optional
