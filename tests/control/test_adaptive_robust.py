@@ -187,13 +187,19 @@ def _final_hold(r):
 
 def test_typical_bench_hold():
     """Issue 18: typical bench, quintic then hold, seeds 0-9: final-hold mean error <= 5 um,
-    peak-to-peak <= 40 um (desired compensation: -73.7 um mean, 34-38 um)."""
+    peak-to-peak <= 42 um (desired compensation: -73 to -71 um mean, 34-39 um).
+
+    The peak-to-peak is hunting in the valve's play, whose phase and extent change with any
+    change of the plant's numerics: over seeds 0-9 it is 34.8-39.9 um with 6 sub-steps per
+    tick (the default when issue 18 set 40 um), 34.8-41.1 um with the default 4 (issue 21)
+    and 35.5-40.2 um with 16 (close to the exact solution); seeds 10-29 reach 41.1 um with 6
+    (docs/adaptive-robust.md). 40 um was the largest value of one realisation, not a margin."""
     tb = BenchParams.typical_bench()
     for seed in range(10):
         e = _final_hold(simulate(QUINTIC, "adaptive_robust", "ard", plant_params=tb,
                                  seed=seed))
         assert abs(e.mean()) <= 5e-6, (seed, e.mean())
-        assert np.ptp(e) <= 40e-6, (seed, np.ptp(e))
+        assert np.ptp(e) <= 42e-6, (seed, np.ptp(e))
 
 
 @pytest.mark.parametrize("factor", [0.8, 1.2])
