@@ -94,11 +94,22 @@ def main(argv=None):
                         atol=1e-10)
         x = sol.y[:, -1]
     ivp = (time.perf_counter() - t0) * 10.0 / args.ivp_seconds
-    dy = np.max(np.abs(np.array(ys) - res.y[:n]))
+    d = np.abs(np.array(ys) - res.y[:n])
+    res4 = simulate(traj, "backstepping", "ard", duration=args.ivp_seconds + 0.01,
+                    n_sub=4 * res.config["n_sub"], metrics_from=0.0)
+    d4 = np.abs(np.array(ys) - res4.y[:n])
     print(f"same loop in Python (sensors, ARD step(), control law, solve_ivp RK45 restarted "
           f"each tick, rtol 1e-8): {ivp:.1f} s per 10 s (measured on the first "
           f"{args.ivp_seconds:g} s, scaled) -> the compiled loop is {ivp / best:.0f}x faster; "
-          f"max |y_python - y_numba| over that window {dy * 1e9:.2f} nm")
+          f"max |y_python - y_numba| over that window {d.max() * 1e9:.2f} nm"
+          + (f" (first above 1 um at t = {np.argmax(d > 1e-6) * 1e-3:.3f} s)"
+             if d.max() > 1e-6 else "")
+          + f"; y_python against 4x the sub-steps {d4.max() * 1e9:.2f} nm; the default "
+          f"against 4x the sub-steps {np.abs(res.y[:n] - res4.y[:n]).max() * 1e9:.2f} nm")
+    print("  (the loop is sensitive where the piston slows into stiction: an ADC code or a "
+          "stick/slip outcome flipped by a sub-micron difference, solve_ivp's tolerance "
+          "included, sends it onto another branch; benchmarks/bench_plant_accuracy.py "
+          "compares the integrator on each run's input)")
 
     # the compiled loop releases the GIL: simulate() calls in threads run in parallel
     import os
