@@ -47,8 +47,8 @@ def test_default_within_1um_and_0p1_percent_of_4x_substeps_on_the_paper_runs():
 def test_noisy_input_against_4x_substeps_over_10s(seed, n_sub, bound):
     # a rougher input than any paper run: white noise on u at every tick, so the velocity
     # crosses the friction's steep zone (|v| < v_tanh) about every 10 ms. Measured against
-    # 4x the sub-steps: 1.0-1.4 um at the default (4), 0.45-0.66 um with 6 sub-steps (the
-    # default before issue 21); the pressures differ by 0.2-0.3 % with either
+    # 4x the sub-steps: 1.0-1.4 um at the default (4), 0.49-0.66 um with 6 sub-steps (the
+    # default before issue 21); the pressures differ by 0.17-0.28 % with either
     p = BenchParams()
     x0 = rest_state(p)
     u = _input(10_000, seed)

@@ -16,7 +16,7 @@ the friction's steep zone takes twice the sub-steps (:func:`tick_substeps`). Acc
 the paper's runs (each run's input replayed open loop) the position stays within 0.19 um and
 the pressures within 0.054 % of the same input with 4x the sub-steps (issue 21's criterion:
 1 um, 0.1 %; ``benchmarks/bench_plant_accuracy.py``, tests/plant/test_integrate.py); on a
-rougher 10 s noisy-sine input (white noise on u at every tick) 1.0-1.4 um (0.45-0.66 um
+rougher 10 s noisy-sine input (white noise on u at every tick) 1.0-1.4 um (0.49-0.66 um
 with 6 sub-steps, the default before issue 21). ``n_sub`` is a *minimum*: each tick raises
 it to the RK4 stability bound :func:`stable_substeps` of the current state, so near the end
 stops (the small chamber's regularised orifice has an eigenvalue near -4.7e4 1/s there, and
