@@ -1,7 +1,8 @@
 """C99 template of the bench plant (double precision), mirroring :mod:`ehservo.plant`
-(``model.rhs_scalar``, ``hydraulics``, ``integrate.advance`` and ``stable_substeps``,
-``hydraulics.spool_play``) operation by operation: compiled with ``-ffp-contract=off`` it
-gives the numba kernels' numbers to within libm rounding (the same exp / sqrt / ceil).
+(``model.rhs_scalar``, ``hydraulics``, ``integrate.advance``, ``stable_substeps`` and
+``tick_substeps``, ``hydraulics.spool_play``) operation by operation: compiled with
+``-ffp-contract=off`` it gives the numba kernels' numbers to within libm rounding (the same
+exp / sqrt / ceil).
 
 Used by the plant FMU (:func:`ehservo.export.export_fmu` with ``plant=``); the generated
 ``ehservo_plant.h`` / ``.c`` have the exporter's shape: a params struct with the
@@ -65,9 +66,8 @@ static double spool_accel(double xs, double vs, double u, const ehservo_plant_pa
     const double us = py_min(py_max(u, -1.0), 1.0) - p->null_bias;
     const double w = p->omega_v;
     const double z = p->zeta_v;
-    const double r = p->rate_v;
-    const double q = w * (us - xs) / (2.0 * z);
-    const double qr = q / r;
+    const double q = (us - xs) * (w / (2.0 * z));
+    const double qr = q * (1.0 / p->rate_v);
     const double vd = q / sqrt(1.0 + qr * qr);
     return 2.0 * z * w * (vd - vs);
 }
@@ -95,7 +95,7 @@ void ehservo_plant_rhs(const ehservo_plant_params *p, const double x[6], double 
     const double beta = p->beta;
     const double ar = p->area_ratio;   /* single rod: A2 = ar S (docs/single-rod.md) */
     const double a2 = S * ar;
-    double q1, q2, ql, v0, v02, vmin, v1, v2, dp1, dp2, force, fc, stribeck, fric;
+    double q1, q2, ql, v0, v02, vmin, v1, v2, bv, dp1, dp2, force, fc, stribeck, fric;
     {   /* valve_flows */
         const double xx = py_min(py_max(xs, -1.0), 1.0);
         const double rt = (double)p->n_valves * p->R;
@@ -119,8 +119,9 @@ void ehservo_plant_rhs(const ehservo_plant_params *p, const double x[6], double 
     vmin = 0.1 * p->V_D;
     v1 = py_max(v0 + S * y, vmin);
     v2 = py_max(v02 - a2 * y, vmin);
-    dp1 = beta / v1 * (q1 - S * v - ql);
-    dp2 = beta / v2 * (-q2 + S * ar * v + ql);
+    bv = beta / (v1 * v2);   /* one division: beta / V1 = bv V2, beta / V2 = bv V1 */
+    dp1 = bv * v2 * (q1 - S * v - ql);
+    dp2 = bv * v1 * (-q2 + S * ar * v + ql);
     if ((p1 <= p->p_min && dp1 < 0.0) || (p1 >= p->pP && dp1 > 0.0)) {
         dp1 = 0.0;
     }
@@ -159,17 +160,35 @@ int ehservo_plant_stable_substeps(const ehservo_plant_params *p, double y, doubl
     const double fs = p->F_S;
     const double lam_f = (py_max(fc, fs) / p->v_tanh + fabs(fs - fc) / p->v_s + p->b) / M;
     const double lam_h = sqrt(beta * S * S / M * (1.0 / v_small + 1.0 / v_big));
-    double lam = py_max(py_max(lam_p, lam_f), py_max(lam_h, p->omega_v));
+    double lam = py_max(lam_p, py_max(lam_h, p->omega_v));
     double n;
     if (yb > half - 1e-3) {
         lam = py_max(lam, p->c_stop / M + sqrt(p->k_stop / M));
     }
-    n = lam * dt / 2.5;
+    /* RK4's real-axis limit is 2.785: margin 2.5, 2.7 for the friction's (larger) bound */
+    n = py_max(lam * dt / 2.5, lam_f * dt / 2.7);
     if (!(n < (double)I_MAX_SUB)) {
         return I_MAX_SUB;
     }
     n = ceil(n);
     return n > 1.0 ? (int)n : 1;
+}
+
+int ehservo_plant_tick_substeps(const ehservo_plant_params *p, double y, double v, double a,
+                                double dt, int n_min)
+{
+    /* the stability bound, doubled for a tick that crosses the friction's steep zone */
+    const int n_st = ehservo_plant_stable_substeps(p, y, v, dt);
+    const double vt = p->v_tanh;
+    const double zone = p->v_s + 3.0 * vt;
+    const double dv = a * dt;
+    const double v1 = v + dv;
+    int n = n_min > n_st ? n_min : n_st;
+    if (py_min(v, v1) < zone && py_max(v, v1) > -zone && fabs(dv) > py_max(p->v_s, vt)) {
+        const int cap = n > I_MAX_SUB ? n : I_MAX_SUB;
+        n = 2 * n < cap ? 2 * n : cap;
+    }
+    return n;
 }
 
 void ehservo_plant_advance(ehservo_plant_state *s, double u_in, double dt)
@@ -178,7 +197,7 @@ void ehservo_plant_advance(ehservo_plant_state *s, double u_in, double dt)
     double *x = s->x;
     double a[6], b[6], c[6], d[6], t[6];
     double u, h, h2, h6;
-    int i, j, n_sub, n_st;
+    int i, j, n_sub;
     {   /* spool_play: the valve's input play, per held input */
         const double hh = 0.5 * p->hysteresis;
         if (hh <= 0.0) {
@@ -189,13 +208,15 @@ void ehservo_plant_advance(ehservo_plant_state *s, double u_in, double dt)
         }
         s->w = u;
     }
-    n_st = ehservo_plant_stable_substeps(p, x[0], x[1], dt);
-    n_sub = s->n_sub > n_st ? s->n_sub : n_st;
+    ehservo_plant_rhs(p, x, u, a);
+    n_sub = ehservo_plant_tick_substeps(p, x[0], x[1], a[1], dt, s->n_sub);
     h = dt / (double)n_sub;
     h2 = 0.5 * h;
     h6 = h / 6.0;
     for (i = 0; i < n_sub; ++i) {
-        ehservo_plant_rhs(p, x, u, a);
+        if (i > 0) {
+            ehservo_plant_rhs(p, x, u, a);
+        }
         for (j = 0; j < 6; ++j) {
             t[j] = x[j] + h2 * a[j];
         }
@@ -309,7 +330,8 @@ def plant_module(plant: BenchParams, meta: dict) -> CModule:
 
 /* The bench plant of ehservo.plant: state x = [y (m), v (m/s), p1 (Pa), p2 (Pa), xs (-),
    vs (1/s)], input u (normalised valve input, held over each advance() interval), fixed-step
-   RK4 with at least n_sub sub-steps (raised to the stability bound), pressures clamped to
+   RK4 with at least n_sub sub-steps (raised to the stability bound, doubled across the
+   friction's steep zone: tick_substeps), pressures clamped to
    [p_min, pP]. Mirrors ehservo.plant.integrate.advance operation by operation. */
 
 typedef double ehservo_plant_real;
@@ -336,6 +358,9 @@ void {st}_rest(const {st}_params *p, double y, double x[6]);
 int {st}_init({st}_state *s, const {st}_params *p, double y0, int n_sub);
 void {st}_rhs(const {st}_params *p, const double x[6], double u, double dx[6]);
 int {st}_stable_substeps(const {st}_params *p, double y, double v, double dt);
+/* sub-steps of one tick from (y [m], v [m/s], a = dv/dt [m/s^2]), at least n_min */
+int {st}_tick_substeps(const {st}_params *p, double y, double v, double a, double dt,
+                       int n_min);
 /* the state over dt [s] under the held input u [-] (through the play) */
 void {st}_advance({st}_state *s, double u, double dt);
 

@@ -6,16 +6,22 @@ The closed loop (1 kHz) calls :func:`advance` once per tick from numba::
     x = rest_state()                         # (6,) float64
     for k in range(n):                       # inside an @njit loop
         u = controller(...)                  # held constant over the tick (ZOH)
-        advance(x, u, 1e-3, 6, p)            # x updated in place to t + 1 ms
+        advance(x, u, 1e-3, 4, p)            # x updated in place to t + 1 ms
 
-Default: 6 sub-steps per 1 ms (h = 167 us): on a 10 s noisy-sine input the position stays
-within 1 um of the same run with 4x the sub-steps (tests/plant/test_integrate.py; about 0.7 um,
-set by the Stribeck/tanh friction near v = 0, whose slope F_S / v_tanh / M ~ 1e4 1/s is the
-stiffest term away from the end stops). ``n_sub`` is a *minimum*: each tick raises it to the
-RK4 stability bound :func:`stable_substeps` of the current state, so near the end stops (the
-small chamber's regularised orifice has an eigenvalue near -4.7e4 1/s there, and RK4 is
-stable only for |lambda| h < 2.78) the tick takes about 20 sub-steps and contact stays
-stable whatever ``n_sub`` is.
+Default: 4 sub-steps per 1 ms (h = 250 us), the fewest RK4 keeps stable away from the end
+stops: the Stribeck/tanh friction near v = 0, whose slope F_S / v_tanh / M ~ 1e4 1/s is the
+stiffest term there (coupled with the hydraulic stiffness, the plant's fastest mode at v = 0
+is -9.9e3 1/s, |lambda| h = 2.48 against RK4's 2.785). A tick whose velocity reverses through
+the friction's steep zone takes twice the sub-steps (:func:`tick_substeps`). Accuracy: over
+the paper's runs (each run's input replayed open loop) the position stays within 0.19 um and
+the pressures within 0.054 % of the same input with 4x the sub-steps (issue 21's criterion:
+1 um, 0.1 %; ``benchmarks/bench_plant_accuracy.py``, tests/plant/test_integrate.py); on a
+rougher 10 s noisy-sine input (white noise on u at every tick) 1.0-1.4 um (0.49-0.66 um
+with 6 sub-steps, the default before issue 21). ``n_sub`` is a *minimum*: each tick raises
+it to the RK4 stability bound :func:`stable_substeps` of the current state, so near the end
+stops (the small chamber's regularised orifice has an eigenvalue near -4.7e4 1/s there, and
+RK4 is stable only for |lambda| h < 2.78) the tick takes about 20 sub-steps and contact
+stays stable whatever ``n_sub`` is.
 
 Subnormal floats: under a constant input the spool velocity (and at rest the piston's)
 decays exponentially into subnormal numbers, whose arithmetic is ~100x slower on x86; the
@@ -62,12 +68,17 @@ __all__ = ["DEFAULT_SUBSTEPS", "FLUSH_BELOW", "MAX_STABLE_SUBSTEPS", "advance", 
            "integrate"]
 
 #: minimum RK4 sub-steps per 1 ms tick (raised per tick by :func:`stable_substeps`)
-DEFAULT_SUBSTEPS = 6
+DEFAULT_SUBSTEPS = 4
 #: state components smaller in magnitude than this are set to 0 after each tick (SI units;
 #: keeps subnormal floats out of the arithmetic)
 FLUSH_BELOW = 1e-150
 #: RK4 is stable on the negative real axis for lambda h > -2.785; margin kept below it
 _RK4_REAL_LIMIT = 2.5
+#: the same for the dry friction's slope, whose estimate is the larger upper bound: at v = 0
+#: the plant's fastest mode, friction coupled with the hydraulic stiffness, is -9.9e3 1/s on
+#: the paper bench against the slope's 1.06e4 (eigenvalues of the Jacobian), so |lambda| h
+#: stays below 2.5 at the 4 sub-steps this limit allows there
+_RK4_FRICTION_LIMIT = 2.7
 #: most sub-steps the stability bound may ask for per tick: the paper bench needs about 20
 #: at an end stop; parameters needing more (e.g. a mass of 1e-9 kg) are beyond a fixed-step
 #: RK4 at this tick, and such a run diverges (and says so) instead of hanging
@@ -85,7 +96,8 @@ def stable_substeps(y, v, dt, p):
     v_tanh + |F_S - F_C| / v_s + b) / M``; the hydraulic mode ``sqrt(beta S^2 / M (1/V1 +
     1/V2))``; the spool ``omega_v``; the end stop ``c_stop / M + sqrt(k_stop / M)`` once
     within 1 mm of it. The largest, times ``dt``, over 2.5 (RK4's real-axis limit is
-    2.785), rounded up, at most :data:`MAX_STABLE_SUBSTEPS`.
+    2.785; 2.7 for the friction's slope, :data:`_RK4_FRICTION_LIMIT`), rounded up, at most
+    :data:`MAX_STABLE_SUBSTEPS`.
 
     Parameters
     ----------
@@ -119,13 +131,57 @@ def stable_substeps(y, v, dt, p):
     fs = p[I_FS]
     lam_f = (max(fc, fs) / p[I_VTANH] + abs(fs - fc) / p[I_VS] + p[I_B]) / M
     lam_h = np.sqrt(beta * S * S / M * (1.0 / v_small + 1.0 / v_big))
-    lam = max(max(lam_p, lam_f), max(lam_h, p[I_WV]))
+    lam = max(lam_p, max(lam_h, p[I_WV]))
     if yb > half - 1e-3:
         lam = max(lam, p[I_CSTOP] / M + np.sqrt(p[I_KSTOP] / M))
-    n = lam * dt / _RK4_REAL_LIMIT
+    n = max(lam * dt / _RK4_REAL_LIMIT, lam_f * dt / _RK4_FRICTION_LIMIT)
     if not n < MAX_STABLE_SUBSTEPS:  # also NaN
         return MAX_STABLE_SUBSTEPS
     return max(int(np.ceil(n)), 1)
+
+
+@njit(cache=True, error_model="numpy")
+def tick_substeps(y, v, a, dt, n_sub, p):
+    """RK4 sub-steps of one tick: ``max(n_sub, stable_substeps)``, doubled across the friction.
+
+    The dry friction of eq. (8) (corrected) changes over two velocity scales, ``v_tanh``
+    (the tanh smoothing) and ``v_s`` (Stribeck). A tick whose velocity, extrapolated from
+    its start with the acceleration ``a`` (``v`` to ``v + a dt``), comes within
+    ``v_s + 3 v_tanh`` of zero while changing by more than ``max(v_s, v_tanh)`` crosses the
+    steep part of the friction law faster than a fixed step resolves it (a reversal of the
+    sine): that tick takes twice the sub-steps (at most ``max(n_sub,
+    MAX_STABLE_SUBSTEPS)``). On the paper's runs this is 0-4.4 % of the ticks, and it
+    lowers the worst difference from a 4x-sub-step reference at the default from 0.33 to
+    0.19 um and from 0.098 to 0.054 % in the pressures (``benchmarks/bench_plant_accuracy.py``).
+
+    Parameters
+    ----------
+    y : float
+        Position from mid-stroke [m].
+    v : float
+        Velocity [m/s].
+    a : float
+        Acceleration dv/dt at the tick's start [m/s^2].
+    dt : float
+        Tick [s].
+    n_sub : int
+        The caller's minimum number of sub-steps.
+    p : numpy.ndarray
+        Shape (N_PARAMS,) float64 parameter array.
+
+    Returns
+    -------
+    int
+        The tick's number of sub-steps, >= 1.
+    """
+    n = max(n_sub, stable_substeps(y, v, dt, p))
+    vt = p[I_VTANH]
+    zone = p[I_VS] + 3.0 * vt
+    dv = a * dt
+    v1 = v + dv
+    if min(v, v1) < zone and max(v, v1) > -zone and abs(dv) > max(p[I_VS], vt):
+        n = min(2 * n, max(n, MAX_STABLE_SUBSTEPS))
+    return n
 
 
 @njit(cache=True, error_model="numpy")
@@ -143,7 +199,8 @@ def advance(x, u, dt, n_sub, p):
         Interval [s] (1e-3 for the 1 kHz loop).
     n_sub : int
         Minimum number of RK4 sub-steps; raised to :func:`stable_substeps` of the state at
-        the start of the tick (step ``dt / max(n_sub, stable_substeps)``).
+        the start of the tick and doubled across the friction's steep zone
+        (:func:`tick_substeps`; step ``dt`` over that count).
     p : numpy.ndarray
         Shape (N_PARAMS,) float64 parameter array (``BenchParams.to_array()``).
 
@@ -179,7 +236,7 @@ def advance_from(x, u, dt, n_sub, p, f0, f1, f2, f3, f4):
     dt : float
         Interval [s].
     n_sub : int
-        Minimum number of RK4 sub-steps (raised to :func:`stable_substeps`).
+        Minimum number of RK4 sub-steps (raised by :func:`tick_substeps`).
     p : numpy.ndarray
         Shape (N_PARAMS,) float64 parameter array (``BenchParams.to_array()``).
     f0 : float
@@ -198,7 +255,7 @@ def advance_from(x, u, dt, n_sub, p, f0, f1, f2, f3, f4):
     numpy.ndarray
         ``x``, the same array.
     """
-    n_sub = max(n_sub, stable_substeps(x[0], x[1], dt, p))
+    n_sub = tick_substeps(x[0], x[1], f1, dt, n_sub, p)
     h = dt / n_sub
     h2 = 0.5 * h
     h6 = h / 6.0
@@ -265,7 +322,7 @@ def integrate(x0, u_sequence, *, dt=1e-3, n_sub=DEFAULT_SUBSTEPS, params=None):
         Control period [s] (the ZOH interval), finite and > 0.
     n_sub : int
         Minimum RK4 sub-steps per interval, an integer >= 1 (raised per interval to the
-        stability bound, :func:`stable_substeps`).
+        stability bound and doubled across the friction's steep zone, :func:`tick_substeps`).
     params : BenchParams, dict, numpy.ndarray or None
         The bench (default: the paper's); an array is ``BenchParams.to_array()``'s layout.
 
