@@ -1,0 +1,247 @@
+r"""The output-error refinement of :func:`ehservo.identify.fit`: multiple shooting.
+
+The plant (:func:`ehservo.plant.advance`, the simulator's own model) is re-simulated from the
+logged input over short windows; the residuals are the measured position and pressures less
+the re-simulated ones, each over its noise level. Each window's initial position, velocity
+and pressures are unknowns fitted with the bench's parameters (the spool's state follows
+from the logged input through the known spool model), so no estimate of the state enters
+the model: a window started from the smoothed measured state carries the smoother's error
+through all of its samples, and the parameters that damp a transient (the centre leakage,
+the bulk modulus) come out biased to absorb it (the double rod's K_c0 3-10x too high).
+
+The problem has ``n_theta + 4 n_windows`` unknowns but a block-arrow Jacobian (a window's
+residuals depend on the parameters and on its own initial state only): a forward-difference
+Jacobian costs ``n_theta + 4`` re-simulations whatever the number of windows, and a
+Levenberg-Marquardt step is solved exactly by eliminating the windows' 4 x 4 blocks
+(:meth:`Shooting.solve`). Why not :func:`scipy.optimize.least_squares` with
+``jac_sparsity``: its sparse trust-region steps go through the iterative ``lsmr``, which on
+a 60 s log took as long as all the re-simulations together (31 s of 86 s measured).
+
+95 % intervals: ``1.96`` standard deviations of the parameters from the cluster-robust
+(sandwich) covariance with one cluster per window, the initial states profiled out:
+``B^-1 (sum_w g_w g_w^T) B^-1 n_w / (n_w - n_theta)`` with ``B = sum_w (J_tw^T J_tw - J_tw^T
+J_sw (J_sw^T J_sw)^-1 J_sw^T J_tw)`` (the Schur complement of the states' blocks), ``J_tw``,
+``J_sw`` window w's Jacobian in the parameters and in its initial state and ``g_w = J_tw^T
+r_w``. Windows share no samples and the sensor noise is white, so the clusters are
+independent whatever the correlation inside a window.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._kernels import spool_run, windows_run
+
+__all__ = ["Shooting"]
+
+#: scales of the fitted parameters (the unknowns are value / scale)
+SCALES = {"R": 1e-7, "null_bias": 1e-3, "K_c0": 1e-13, "beta": 1e9, "F_C": 10.0,
+          "F_S": 10.0, "b": 100.0}
+#: the fitted initial state of a window: position, velocity, pressures (columns of x0)
+N_STATE = 4
+
+
+class Shooting:
+    """Windows of a log re-simulated from fitted initial states (module docstring).
+
+    Parameters
+    ----------
+    kn : BenchParams
+        The known bench (fields not in ``names`` stay as given).
+    names : tuple of str
+        Fitted fields.
+    w : numpy.ndarray
+        Spool commands after the play, shape (N,).
+    dt : float
+        Tick [s].
+    starts : numpy.ndarray
+        First tick of each window, shape (n_w,).
+    W : int
+        Window length [ticks].
+    B : int
+        Ticks at a window's start left out of the residuals.
+    x_guess : numpy.ndarray
+        Smoothed measured state ``y, v, p1, p2`` at each start, shape (n_w, 4) (SI).
+    meas : numpy.ndarray
+        Measured ``y, p1, p2`` after each tick of each window, shape (n_w, W, 3) (SI).
+    sigma : numpy.ndarray
+        Noise levels of ``y, p1, p2`` [m, Pa, Pa], shape (3,).
+    n_sub : int
+        Minimum RK4 sub-steps per tick.
+    """
+
+    def __init__(self, kn, names, w, dt, starts, W, B, x_guess, meas, sigma, n_sub):
+        self.kn, self.names, self.w, self.dt = kn, tuple(names), w, dt
+        self.starts, self.W, self.B, self.n_sub = starts, W, B, n_sub
+        self.x_guess, self.meas, self.sigma = x_guess, meas, np.asarray(sigma, float)
+        self.nw = starts.size
+        self.nt = len(self.names)
+        self.mw = 3 * (W - B)  # residuals per window
+        # initial-state unknowns are deviations from x_guess in these units
+        self.s_scale = np.array([sigma[0], 1e-3, sigma[1], sigma[2]])
+        self.nfev = 0  # re-simulations of all windows so far
+
+    # ---- model ---------------------------------------------------------------------------
+    def params_of(self, theta):
+        """The bench with the fitted fields set from the scaled ``theta``."""
+        return self.kn.replace(**{k: float(theta[i] * SCALES[k])
+                                  for i, k in enumerate(self.names)})
+
+    def simulate(self, p, s=None, x_guess=None, starts=None):
+        """Re-simulated ``y, p1, p2`` (n_w, W, 3) of bench ``p`` from the initial states
+        ``x_guess + s * s_scale`` (``s`` (n_w, 4) scaled deviations; None: zero)."""
+        starts = self.starts if starts is None else starts
+        xg = self.x_guess if x_guess is None else x_guess
+        arr = p.to_array()
+        sp = np.empty((self.w.size, 2))
+        spool_run(self.w, self.dt, arr, sp)
+        x0 = xg if s is None else xg + s * self.s_scale
+        x0 = np.column_stack([x0, sp[starts, 0], sp[starts, 1]])
+        out = np.empty((starts.size, self.W, 3))
+        windows_run(starts, self.W, x0, self.w, self.dt, self.n_sub, arr, out)
+        return out
+
+    def residual(self, z):
+        """Scaled residuals, window-major (n_w * mw,), of ``z = [theta, s.ravel()]``."""
+        theta, s = z[:self.nt], z[self.nt:].reshape(self.nw, N_STATE)
+        self.nfev += 1
+        try:
+            p = self.params_of(theta)
+        except ValueError:  # outside BenchParams' validation
+            return np.full(self.nw * self.mw, 1e3)
+        out = self.simulate(p, s)
+        r = (self.meas[:, self.B:] - out[:, self.B:]) / self.sigma
+        r = r.ravel()
+        return np.where(np.isfinite(r), r, 1e3)
+
+    # ---- solvers -------------------------------------------------------------------------
+    def fit_states(self, theta, s, iters=3):
+        """Gauss-Newton on the initial states alone (``theta`` fixed), each window its own
+        4-unknown problem (one re-simulation per state component per iteration); a window
+        whose cost would rise keeps its states. Returns ``(s, cost)``."""
+        s = s.copy()
+
+        def res(s_):
+            z = np.concatenate([theta, s_.ravel()])
+            return self.residual(z).reshape(self.nw, self.mw)
+
+        r0 = res(s)
+        h = 1e-3
+        for _ in range(iters):
+            J = np.empty((self.nw, self.mw, N_STATE))
+            for c in range(N_STATE):
+                sc = s.copy()
+                sc[:, c] += h
+                J[:, :, c] = (res(sc) - r0) / h
+            A = np.einsum("wmi,wmj->wij", J, J) + 1e-9 * np.eye(N_STATE)
+            g = np.einsum("wmi,wm->wi", J, r0)
+            step = -np.linalg.solve(A, g[..., None])[..., 0]
+            r1 = res(s + step)
+            better = np.sum(r1 * r1, axis=1) < np.sum(r0 * r0, axis=1)
+            s[better] += step[better]
+            r0[better] = r1[better]
+            if not better.any():
+                break
+        return s, float(np.sum(r0 * r0))
+
+    def jacobian(self, z, r0):
+        """Forward-difference Jacobian blocks at ``z`` (``r0`` its residuals): ``Jt`` (n_w,
+        mw, n_t) in the parameters, ``Js`` (n_w, mw, 4) of each window in its own initial
+        state; ``n_t + 4`` re-simulations (every window's state is perturbed at once)."""
+        nt, nw, mw = self.nt, self.nw, self.mw
+        r0 = r0.reshape(nw, mw)
+        Jt = np.empty((nw, mw, nt))
+        for i in range(nt):
+            h = 1e-3 * max(1.0, abs(z[i]))
+            zi = z.copy()
+            zi[i] += h
+            Jt[:, :, i] = (self.residual(zi).reshape(nw, mw) - r0) / h
+        Js = np.empty((nw, mw, N_STATE))
+        for c in range(N_STATE):
+            zc = z.copy()
+            zc[nt + c::N_STATE] += 1e-3
+            Js[:, :, c] = (self.residual(zc).reshape(nw, mw) - r0) / 1e-3
+        return Jt, Js
+
+    def solve(self, theta0, s0, lo, hi, max_nfev, ftol=1e-7, xtol=0.02):
+        """Joint least squares in the parameters and all initial states: Levenberg-Marquardt
+        (Marquardt's diagonal scaling) whose normal equations are solved exactly through the
+        block-arrow structure (the 4 x 4 blocks of the states eliminated, then the n_t x n_t
+        Schur complement), the parameters kept in ``[lo, hi]`` by projection. Stops when the
+        Gauss-Newton step would move every parameter by less than ``xtol`` of its
+        standard error, when an accepted step lowers the cost by less than ``ftol`` of
+        it, or after ``max_nfev`` trial
+        evaluations. Returns ``(z, r, Jt, Js)`` at the solution (``z = [theta,
+        s.ravel()]``, ``r`` its residuals, the Jacobian blocks there)."""
+        nt, nw, mw = self.nt, self.nw, self.mw
+        z = np.concatenate([theta0, s0.ravel()])
+        r = self.residual(z)
+        cost = float(r @ r)
+        lam = 1e-3
+        n_try = 0
+        eye = np.eye(N_STATE)
+        while True:
+            Jt, Js = self.jacobian(z, r)
+            rw = r.reshape(nw, mw)
+            Att = np.einsum("wmi,wmj->ij", Jt, Jt)
+            Ast = np.einsum("wmi,wmj->wij", Js, Jt)
+            Ass = np.einsum("wmi,wmj->wij", Js, Js)
+            gt = np.einsum("wmi,wm->i", Jt, rw)
+            gs = np.einsum("wmi,wm->wi", Js, rw)
+            dt_ = np.diag(Att).copy()
+            ds = np.einsum("wii->wi", Ass).copy()
+            dt_[dt_ <= 0] = 1.0
+            ds[ds <= 0] = 1.0
+            # converged when the undamped (Gauss-Newton) step would move every parameter by
+            # less than xtol of its standard error (both from the Schur complement)
+            A0 = Ass + 1e-12 * ds[:, :, None] * eye
+            S0 = Att - np.einsum("wki,wkj->ij", Ast, np.linalg.solve(A0, Ast))
+            rhs0 = -gt + np.einsum("wki,wk->i", Ast, np.linalg.solve(A0, gs[..., None])[..., 0])
+            C0 = np.linalg.pinv(S0)
+            sd = np.sqrt(np.abs(np.diag(C0)) * cost / r.size)
+            if np.all(np.abs(C0 @ rhs0) < xtol * sd):
+                return z, r, Jt, Js
+            accepted = False
+            while n_try < max_nfev:
+                A = Ass + lam * ds[:, :, None] * eye
+                x_t = np.linalg.solve(A, Ast)  # A^-1 Ast, (n_w, 4, n_t)
+                x_g = np.linalg.solve(A, gs[..., None])[..., 0]
+                S = Att + lam * np.diag(dt_) - np.einsum("wki,wkj->ij", Ast, x_t)
+                rhs = -gt + np.einsum("wki,wk->i", Ast, x_g)
+                d_t = np.linalg.solve(S, rhs)
+                d_s = -x_g - np.einsum("wkj,j->wk", x_t, d_t)
+                z_new = z.copy()
+                z_new[:nt] = np.clip(z[:nt] + d_t, lo, hi)
+                z_new[nt:] += d_s.ravel()
+                r_new = self.residual(z_new)
+                n_try += 1
+                c_new = float(r_new @ r_new)
+                if c_new < cost:
+                    accepted = True
+                    lam = max(lam / 5.0, 1e-9)
+                    break
+                lam *= 4.0
+            if not accepted:
+                return z, r, Jt, Js
+            done = cost - c_new < ftol * cost
+            z, r, cost = z_new, r_new, c_new
+            if done or n_try >= max_nfev:
+                Jt, Js = self.jacobian(z, r)
+                return z, r, Jt, Js
+
+    def covariance(self, Jt, Js, r):
+        """Sandwich covariance (module docstring) of the scaled parameters, (n_t, n_t)."""
+        nt, nw, mw = self.nt, self.nw, self.mw
+        rw = r.reshape(nw, mw)
+        Ass = np.einsum("wmi,wmj->wij", Js, Js) + 1e-12 * np.eye(N_STATE)
+        Ast = np.einsum("wmi,wmj->wij", Js, Jt)
+        Att = np.einsum("wmi,wmj->wij", Jt, Jt)
+        schur = Att - np.einsum("wki,wkj->wij", Ast, np.linalg.solve(Ass, Ast))
+        bread = np.linalg.pinv(schur.sum(axis=0))
+        # scores of the parameters with the states profiled out (the states' own scores
+        # J_sw^T r_w vanish at the optimum; subtracting their projection keeps it exact
+        # when the optimiser stopped short)
+        gs = np.einsum("wmi,wm->wi", Js, rw)
+        gt = np.einsum("wmi,wm->wi", Jt, rw)
+        g = gt - np.einsum("wki,wk->wi", Ast, np.linalg.solve(Ass, gs[..., None])[..., 0])
+        return bread @ (g.T @ g) @ bread * nw / max(nw - nt, 1)
