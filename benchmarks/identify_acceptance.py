@@ -9,7 +9,8 @@ log; then desired compensation designed on the fitted bench and on the true one,
 tracking the paper's sine on the true bench. Prints one row per case and the criteria:
 R within 2 %, null bias within 0.05 % of rated input, hydraulic frequency within 3 %, F_C
 within 10 %, b within 20 %, each true value inside its 95 % interval, held-out position
-score <= 2, tracking ratio <= 1.2.
+score <= 2, tracking ratio <= 1.2; below each row the standardised errors z (|z| <= 1.96:
+inside the 95 % interval).
 """
 
 from __future__ import annotations
@@ -81,6 +82,10 @@ def main(argv=None):
                   f"{100 * e['b']:+6.1f} {100 * e['K_c0']:+7.0f}  "
                   f"{''.join('y' if inside[k] else '.' for k in keys)}  "
                   f"{res.validation['score']:5.2f} {m_id / m_tr:5.2f} {t_fit:6.1f}", flush=True)
+            z = {k: 1.96 * (res.estimates[k] - getattr(true, k))
+                 / max(0.5 * (res.intervals[k][1] - res.intervals[k][0]), 1e-300) for k in keys}
+            print("           z = (estimate - true) / standard error: "
+                  + " ".join(f"{k} {z[k]:+.2f}" for k in keys), flush=True)
     print("true value inside its 95 % interval (of", n, "cases):",
           ", ".join(f"{k} {counts[k]}" for k in keys))
 

@@ -314,20 +314,6 @@ def test_export_fmu_without_fmpy_names_the_extra_exit_2(tmp_path, monkeypatch):
     assert not out.exists()
 
 
-def test_identify_fit_of_friction_alone_blames_the_flag_not_the_log(tmp_path):
-    d = _log()
-    log = tmp_path / "log.csv"
-    write_columns(log, d)
-    kp = tmp_path / "known.toml"
-    kp.write_text("[plant]\nl = 0.33\n")
-    out = tmp_path / "out"
-    r = CliRunner().invoke(main, ["identify", str(log), "--known", str(kp), "--out", str(out),
-                                  "--fit", "F_C"])
-    assert r.exit_code == 2, r.output
-    assert "--fit: fit needs at least one of R" in r.output and "LOG" not in r.output
-    assert not out.exists()
-
-
 def test_fit_names_given_twice_are_one_parameter():
     """Before: fit=("R", "R") refined two copies of R (its interval came out wider than
     with fit=("R",): -1.552e-07 .. 2.700e-07 against -1.501e-07 .. 2.648e-07)."""

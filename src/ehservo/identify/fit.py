@@ -35,6 +35,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..plant import SpoolPlay
+from ..plant.integrate import DEFAULT_SUBSTEPS
 from ._kernels import spool_run
 from .inputs import LOG_COLUMNS, check_against, known_params, read_log
 from .result import FitResult
@@ -48,7 +49,8 @@ FITTABLE = ("R", "null_bias", "K_c0", "beta", "F_C", "F_S", "b")
 _FRICTION = ("F_C", "F_S", "b")
 
 
-def fit(log, known=None, fit=FITTABLE, *, window=0.1, burn_in=0.0, max_nfev=40, n_sub=4):
+def fit(log, known=None, fit=FITTABLE, *, window=0.1, burn_in=0.0, max_nfev=40,
+        n_sub=DEFAULT_SUBSTEPS):
     """Estimate a bench's parameters from a log (module docstring for the method).
 
     Parameters
@@ -72,7 +74,12 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.1, burn_in=0.0, max_nfev=40, 
         Most trial steps of the refinement (each one re-simulation of the training windows;
         each Jacobian costs ``len(fit) + 4`` more).
     n_sub : int
-        Minimum RK4 sub-steps per tick of the re-simulation.
+        Minimum RK4 sub-steps per tick of the re-simulation (default: the simulator's,
+        :data:`ehservo.plant.integrate.DEFAULT_SUBSTEPS`). The integrator is part of the
+        fitted model: with 4 the dry friction's stiff slope near v = 0 (``F_S / v_tanh /
+        M``, about 9e3 1/s, ``lambda h`` = 2.3 against RK4's limit of 2.8) was integrated
+        with an error that put the true null bias, F_S and K_c0 3-4 standard errors off on
+        the logs of benches whose F_S gave fewer than 6 sub-steps.
 
     Returns
     -------

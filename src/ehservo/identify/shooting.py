@@ -213,7 +213,16 @@ class Shooting:
                 z_new = z.copy()
                 z_new[:nt] = np.clip(z[:nt] + d_t, lo, hi)
                 z_new[nt:] += d_s.ravel()
-                r_new = self.residual(z_new)
+                r_new = self.residual(z_new).reshape(nw, mw)
+                # a window whose old initial state fits the new parameters better keeps it
+                # (the joint step is linear in the states; a hold's friction is not)
+                z_old = z_new.copy()
+                z_old[nt:] = z[nt:]
+                r_old = self.residual(z_old).reshape(nw, mw)
+                keep = np.sum(r_old * r_old, axis=1) < np.sum(r_new * r_new, axis=1)
+                z_new[nt:].reshape(nw, N_STATE)[keep] = z[nt:].reshape(nw, N_STATE)[keep]
+                r_new[keep] = r_old[keep]
+                r_new = r_new.ravel()
                 n_try += 1
                 c_new = float(r_new @ r_new)
                 if c_new < cost:
