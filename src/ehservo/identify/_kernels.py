@@ -13,18 +13,20 @@ from ..plant.integrate import advance
 
 
 @njit(cache=True, error_model="numpy")
-def spool_run(w, dt, p, out):
+def spool_run(w, dt, n_sub, p, out):
     """Spool opening and velocity (N, 2) for the held commands ``w`` (after the play): the
-    plant's own spool model (``spool_accel``, rate limit included), RK4 per tick, the
-    null bias of ``p`` included (``p`` the parameter array)."""
+    plant's own spool model (``spool_accel``, rate limit included), ``n_sub`` RK4 steps per
+    tick, the null bias of ``p`` included (``p`` the parameter array). The spool's equation
+    does not involve the piston's state, so with the plant's sub-steps these are the spool
+    states the plant's own RK4 (:func:`ehservo.plant.advance`) computes."""
     xs = 0.0
     vs = 0.0
-    h = dt / 4.0
+    h = dt / n_sub
     for k in range(w.shape[0]):
         out[k, 0] = xs
         out[k, 1] = vs
         u = w[k]
-        for _ in range(4):
+        for _ in range(n_sub):
             a1 = spool_accel(xs, vs, u, p)
             x2, v2 = xs + 0.5 * h * vs, vs + 0.5 * h * a1
             a2 = spool_accel(x2, v2, u, p)

@@ -104,7 +104,7 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.1, burn_in=0.0, max_nfev=40,
            "p2": lowpass(d["p2"], dt, 150.0)}
     w = SpoolPlay(kn).run(d["u"])
     sp0 = np.empty((w.size, 2))
-    spool_run(w, dt, replace(kn, null_bias=0.0).to_array(), sp0)
+    spool_run(w, dt, n_sub, replace(kn, null_bias=0.0).to_array(), sp0)
     sig["x0"] = sp0[:, 0]
     noise = {"y": float(np.sqrt(np.mean((d["y"] - ys) ** 2))),
              "p": float(np.sqrt(0.5 * np.mean((d["p1"] - sig["p1"]) ** 2

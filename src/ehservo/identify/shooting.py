@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..plant.integrate import stable_substeps
 from ._kernels import spool_run, windows_run
 
 __all__ = ["Shooting"]
@@ -94,7 +95,9 @@ class Shooting:
         xg = self.x_guess if x_guess is None else x_guess
         arr = p.to_array()
         sp = np.empty((self.w.size, 2))
-        spool_run(self.w, self.dt, arr, sp)
+        # the plant's sub-steps at rest (the count its RK4 uses away from the end stops)
+        n = max(self.n_sub, int(stable_substeps(0.0, 0.0, self.dt, arr)))
+        spool_run(self.w, self.dt, n, arr, sp)
         x0 = xg if s is None else xg + s * self.s_scale
         x0 = np.column_stack([x0, sp[starts, 0], sp[starts, 1]])
         out = np.empty((starts.size, self.W, 3))
