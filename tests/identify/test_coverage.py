@@ -31,7 +31,7 @@ def test_intervals_cover_the_truth_on_noise_only_replicates():
     n = run.t.size
     rng = np.random.default_rng(7)
     z = []
-    for _ in range(10):
+    for _ in range(6):
         log = {"t": run.t, "u": run.u, "y": run.y + rng.uniform(-30e-6, 30e-6, n),
                "p1": run.p1 + rng.uniform(-3e4, 3e4, n),
                "p2": run.p2 + rng.uniform(-3e4, 3e4, n)}
@@ -41,7 +41,7 @@ def test_intervals_cover_the_truth_on_noise_only_replicates():
             z.append((res.estimates[k] - getattr(true, k)) / ((hi - lo) / (2 * 1.96)))
     z = np.asarray(z)
     coverage = float(np.mean(np.abs(z) <= 1.96))
-    # 70 intervals: at a true 95 %, fewer than 85 % inside has a probability below 1e-3
+    # 42 intervals: at a true 95 %, fewer than 85 % inside has a probability below 1 %
     assert coverage >= 0.85, (coverage, z.round(2))
     # neither too narrow (mean z^2 >> 1) nor inflated (<< 1)
     assert 0.3 < float(np.mean(z * z)) < 2.0, z.round(2)

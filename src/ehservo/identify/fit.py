@@ -49,7 +49,7 @@ FITTABLE = ("R", "null_bias", "K_c0", "beta", "F_C", "F_S", "b")
 _FRICTION = ("F_C", "F_S", "b")
 
 
-def fit(log, known=None, fit=FITTABLE, *, window=0.1, burn_in=0.0, max_nfev=40,
+def fit(log, known=None, fit=FITTABLE, *, window=0.25, burn_in=0.0, max_nfev=40,
         n_sub=DEFAULT_SUBSTEPS):
     """Estimate a bench's parameters from a log (module docstring for the method).
 
@@ -66,7 +66,12 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.1, burn_in=0.0, max_nfev=40,
     fit : tuple of str
         Fields to estimate, among :data:`FITTABLE`.
     window : float
-        Length of the re-simulated windows [s].
+        Length of the re-simulated windows [s]. Each window's fitted initial state is an
+        incidental parameter; in closed loop (the input reacts to the measurement noise)
+        its profiling leaves a bias of the parameters of order ``1 / window`` that does not
+        average out over windows: with 0.1 s the double rod's null bias and K_c0 came out
+        about 3 standard errors off on the acceptance log of seed 1, with 0.25 s 0.7 and
+        0.4 (0.5 s: slower, and R 3 off: the longer open-loop windows are harder to fit).
     burn_in : float
         Start of each window left out of the residuals [s] (0: none; the initial states
         are fitted, so there is no transient to skip).
