@@ -34,6 +34,8 @@ def test_option_checks():
         fit(_log(), None, fit=("gamma",))
     with pytest.raises(ValueError, match="2000"):
         fit(_log(1000), None)
+    with pytest.raises(ValueError, match="at least 4"):
+        fit(_log(), None, window=1.0)
     assert set(FITTABLE) == {"R", "null_bias", "K_c0", "beta", "F_C", "F_S", "b"}
 
 

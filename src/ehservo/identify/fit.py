@@ -130,6 +130,9 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.25, burn_in=0.0, max_nfev=40,
     start = {k: float(f_start[k] if k in _FRICTION else eq[k]) for k in fit}
     # ---- step 2: multiple shooting -----------------------------------------------------
     starts = np.arange(1, d["t"].size - W - 1, W)
+    if starts.size < 4:
+        raise ValueError(f"window {window!r} s leaves {starts.size} window(s) in the log of "
+                         f"{d['t'].size} rows; need at least 4 (every fourth is held out)")
     held = np.arange(starts.size) % 4 == 3
     train = ~held
     idx = starts[:, None] + 1 + np.arange(W)[None, :]
