@@ -13,8 +13,9 @@ cheap and the refinement honest):
    windows (multiple shooting: the integrating position cannot drift away over the log),
    every fitted parameter (the friction too) and each window's initial position, velocity
    and pressures fitted together against the measured position and pressures, each over its
-   noise level. Every fourth window is held out for validation (re-simulated from the
-   smoothed measured state, nothing fitted to it).
+   noise level; first on the windows cut in parts of about 0.1 s (a less nonlinear cost:
+   the right basin), then on the whole windows from there. Every fourth window is held out
+   for validation (re-simulated from the smoothed measured state, nothing fitted to it).
 
 With the initial states fitted, the refinement is a plain (weighted) least-squares estimator
 of the simulator's own model under white sensor noise: no estimate of v, a or of the state
@@ -139,14 +140,30 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.25, burn_in=0.0, max_nfev=40,
     meas = np.stack([d[k][idx] for k in ("y", "p1", "p2")], axis=-1)
     x_guess = np.column_stack([ys[starts], v[starts], sig["p1"][starts], sig["p2"][starts]])
     sy, spr = max(noise["y"], 1e-7), max(noise["p"], 10.0)
-    sh = Shooting(kn, fit, w, dt, starts[train], W, B, x_guess[train], meas[train],
-                  (sy, spr, spr), n_sub)
+    sig3 = (sy, spr, spr)
+    sh = Shooting(kn, fit, w, dt, starts[train], W, B, x_guess[train], meas[train], sig3,
+                  n_sub)
+    # stage 1 on the training windows cut in k parts (about 0.1 s: shorter open-loop
+    # windows make a less nonlinear cost, so the refinement finds the right basin), stage 2
+    # on the whole windows from its result (less of the initial states' bias, fit's
+    # docstring)
+    k_cut = max(1, int(round(W * dt / 0.1)))
+    W1 = W // k_cut
+    if k_cut > 1 and W1 > B + 10:
+        st1 = (starts[train][:, None] + W1 * np.arange(k_cut)[None, :]).ravel()
+        idx1 = st1[:, None] + 1 + np.arange(W1)[None, :]
+        sh1 = Shooting(kn, fit, w, dt, st1, W1, B,
+                       np.column_stack([ys[st1], v[st1], sig["p1"][st1], sig["p2"][st1]]),
+                       np.stack([d[k][idx1] for k in ("y", "p1", "p2")], axis=-1), sig3,
+                       n_sub)
+    else:
+        sh1 = sh
     theta0 = np.array([start[k] / SCALES[k] for k in fit])
     lo = np.array([-0.25 / SCALES[k] if k == "null_bias" else 0.0 for k in fit])
     hi = np.array([0.25 / SCALES[k] if k == "null_bias" else np.inf for k in fit])
     lo[[i for i, k in enumerate(fit) if k in ("R", "beta")]] = 1e-3
     theta0 = np.clip(theta0, lo + 1e-9, np.where(np.isfinite(hi), hi - 1e-9, np.inf))
-    s0 = np.zeros((sh.nw, 4))
+    s0 = np.zeros((sh1.nw, 4))
     if "beta" in fit:  # the bulk modulus' cost has local minima (the hydraulic mode's
         # phase): start it from the best of a scan over a factor of 2 either way, each
         # point with its own initial states
@@ -155,13 +172,18 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.25, burn_in=0.0, max_nfev=40,
         for zb in theta0[ib] * np.geomspace(0.5, 2.0, 11):
             th = theta0.copy()
             th[ib] = zb
-            s_, c_ = sh.fit_states(th, s0, iters=2)
+            s_, c_ = sh1.fit_states(th, s0, iters=2)
             if c_ < best[0]:
                 best = (c_, th, s_)
         theta0, s0 = best[1], best[2]
     else:
-        s0 = sh.fit_states(theta0, s0, iters=2)[0]
-    z, r, Jt, Js = sh.solve(theta0, s0, lo, hi, max_nfev)
+        s0 = sh1.fit_states(theta0, s0, iters=2)[0]
+    z, r, Jt, Js = sh1.solve(theta0, s0, lo, hi, max_nfev)
+    if sh1 is not sh:
+        theta1 = z[:sh.nt]
+        s0 = sh.fit_states(theta1, np.zeros((sh.nw, 4)), iters=2)[0]
+        z, r, Jt, Js = sh.solve(theta1, s0, lo, hi, max_nfev)
+        sh.nfev += sh1.nfev
     theta, s_fit = z[:sh.nt], z[sh.nt:].reshape(sh.nw, 4)
     sd = np.sqrt(np.maximum(np.diag(sh.covariance(Jt, Js, r)), 0.0))
     est = {k: float(theta[i] * SCALES[k]) for i, k in enumerate(fit)}
