@@ -69,23 +69,24 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.25, burn_in=0.0, max_nfev=40,
     window : float
         Length of the re-simulated windows [s]. Each window's fitted initial state is an
         incidental parameter; in closed loop (the input reacts to the measurement noise)
-        its profiling leaves a bias of the parameters of order ``1 / window`` that does not
-        average out over windows: with 0.1 s the double rod's null bias and K_c0 came out
-        about 3 standard errors off on the acceptance log of seed 1, with 0.25 s 0.7 and
-        0.4 (0.5 s: slower, and R 3 off: the longer open-loop windows are harder to fit).
+        profiling it biases the parameters by an amount that falls with the window's length
+        and does not average out over windows. Measured on the acceptance log of the double
+        rod, seed 1: with 0.1 s windows the null bias and K_c0 came out 2.8 and -2.9
+        standard errors off (with the pressure noise shifted against the input by 5 s: -0.2
+        and 0.4), with 0.25 s 0.7 and -0.4; 0.5 s was slower and put R 3 off (the longer
+        open-loop windows are harder to fit).
     burn_in : float
         Start of each window left out of the residuals [s] (0: none; the initial states
         are fitted, so there is no transient to skip).
     max_nfev : int
-        Most trial steps of the refinement (each one re-simulation of the training windows;
-        each Jacobian costs ``len(fit) + 4`` more).
+        Most trial steps of each stage of the refinement (each two re-simulations of the
+        training windows; each Jacobian costs ``len(fit) + 4`` more).
     n_sub : int
         Minimum RK4 sub-steps per tick of the re-simulation (default: the simulator's,
-        :data:`ehservo.plant.integrate.DEFAULT_SUBSTEPS`). The integrator is part of the
-        fitted model: with 4 the dry friction's stiff slope near v = 0 (``F_S / v_tanh /
-        M``, about 9e3 1/s, ``lambda h`` = 2.3 against RK4's limit of 2.8) was integrated
-        with an error that put the true null bias, F_S and K_c0 3-4 standard errors off on
-        the logs of benches whose F_S gave fewer than 6 sub-steps.
+        :data:`ehservo.plant.integrate.DEFAULT_SUBSTEPS`; the plant raises it to its
+        stability bound). With 4 the dry friction's stiff slope near v = 0 (``F_S / v_tanh /
+        M``, about 9e3 1/s on some benches) sat at ``lambda h`` = 2.3, near RK4's limit of
+        2.8; the integrator is part of the fitted model.
 
     Returns
     -------
