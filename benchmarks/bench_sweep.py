@@ -1,16 +1,18 @@
-"""Sweep throughput: N runs of the 4 s quintic through run_sweep's default engine (threads
-of this process) and, with ``--dask``, a Dask LocalCluster of worker processes, against the
-same runs serially in this process (a plain loop of ``simulate`` calls).
+"""Sweep throughput: N runs of the 4 s quintic through run_sweep's default engine (worker
+processes forked from this one, :mod:`ehservo.sweep._local`), its thread pool
+(``EHSERVO_LOCAL_POOL=threads``) and, with ``--dask``, a Dask LocalCluster of worker
+processes, against the same runs serially in this process (a plain loop of ``simulate``
+calls).
 
 Usage: python benchmarks/bench_sweep.py [--runs 100] [--workers N] [--repeat 3] [--dask]
 
 The spec: backstepping + ARD on the paper's quintic (1 s hold, 50 mm in 1 s, 2 s hold),
 beta +-20 %, R +-5 %, F_C 20-60 N drawn per run. Both sides are warmed first (run 0: numba's
-cache load and imports). The serial loop and the threaded sweep alternate ``--repeat``
-times and the best of each is kept (the machine may be shared). Prints the runs/s, their
-ratio (targets on 2 cores: >= 1.7x for 100 runs, >= 1.85x for 1000), the CPU time per run
-of both (equal: the threads add no work; the wall-time ratio is then set by the free cores)
-and ``uptime`` before and after.
+cache load and imports). The serial loop, the forked sweep and the threaded sweep alternate
+``--repeat`` times and the best of each is kept (the machine may be shared). Prints the
+runs/s, the ratios to the serial loop (targets on 2 cores: >= 1.7x for 100 runs, >= 1.85x
+for 1000), the CPU time per run of each (workers' included; equal when the pool adds no
+work: the wall-time ratio is then set by the free cores) and ``uptime`` before and after.
 With ``--dask`` also: the cluster's start-up and warm-up, its runs/s and per-task overhead.
 """
 
@@ -28,7 +30,9 @@ def _noop(x):
 
 
 def _cpu():
-    return time.process_time()
+    """CPU time [s] of this process and of its finished children (the forked workers)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 def _warm(doc):
@@ -58,6 +62,7 @@ def main(argv=None):
     ap.add_argument("--dask", action="store_true", help="also a Dask LocalCluster")
     args = ap.parse_args(argv)
     from ehservo.sweep import run_sweep
+    from ehservo.sweep._local import POOL_ENV
     from ehservo.sweep.engine import run_one
 
     spec = _spec(args.runs)
@@ -66,32 +71,34 @@ def main(argv=None):
     print("load before:", subprocess.run(["uptime"], capture_output=True, text=True).stdout
           .strip())
     _warm(doc)
-    best_ser = best_thr = float("inf")
-    cpu_ser = cpu_thr = 0.0
+    engines = {"serial": None, "fork": "fork", "threads": "threads"}
+    best = dict.fromkeys(engines, float("inf"))
+    cpu = dict.fromkeys(engines, 0.0)
     for _ in range(args.repeat):
-        t0, c0 = time.perf_counter(), time.process_time()
-        for i in range(spec.n_runs):
-            run_one(spec, i)
-        t, c = time.perf_counter() - t0, time.process_time() - c0
-        if t < best_ser:
-            best_ser, cpu_ser = t, c
-        t0, c0 = time.perf_counter(), time.process_time()
-        df = run_sweep(spec, workers=n_workers)  # the default engine, as a user calls it
-        t, c = time.perf_counter() - t0, time.process_time() - c0
-        if t < best_thr:
-            best_thr, cpu_thr = t, c
-    assert len(df) == spec.n_runs
-    r_ser, r_thr = spec.n_runs / best_ser, spec.n_runs / best_thr
+        for name, pool in engines.items():
+            t0, c0 = time.perf_counter(), _cpu()
+            if pool is None:
+                for i in range(spec.n_runs):
+                    run_one(spec, i)
+            else:
+                os.environ[POOL_ENV] = pool
+                df = run_sweep(spec, workers=n_workers)  # the default engine, as a user calls it
+                assert len(df) == spec.n_runs
+            t, c = time.perf_counter() - t0, _cpu() - c0
+            if t < best[name]:
+                best[name], cpu[name] = t, c
+    os.environ.pop(POOL_ENV, None)
     target = 1.85 if spec.n_runs >= 1000 else 1.7
-    print(f"{spec.n_runs} runs of the 4 s quintic, best of {args.repeat}: threads "
-          f"({n_workers}) {best_thr:.3f} s = {r_thr:.1f} runs/s; serial {best_ser:.3f} s = "
-          f"{r_ser:.1f} runs/s")
-    print(f"ratio threads / serial: {r_thr / r_ser:.2f}x (target >= {target}x on 2 cores)")
-    print(f"CPU time per run: serial {cpu_ser / spec.n_runs * 1e3:.2f} ms, threads "
-          f"{cpu_thr / spec.n_runs * 1e3:.2f} ms")
+    print(f"{spec.n_runs} runs of the 4 s quintic, best of {args.repeat}, {n_workers} workers:")
+    for name in engines:
+        print(f"  {name:8s} {best[name]:.3f} s = {spec.n_runs / best[name]:.1f} runs/s, "
+              f"{best['serial'] / best[name]:.2f}x serial, CPU {cpu[name] / spec.n_runs * 1e3:.2f}"
+              " ms/run")
+    print(f"ratio default (fork) / serial: {best['serial'] / best['fork']:.2f}x (target >= "
+          f"{target}x on 2 cores)")
     print(f"status: {df['status'].value_counts().to_dict()}")
     if args.dask:
-        _dask(spec, doc, n_workers, best_ser)
+        _dask(spec, doc, n_workers, best['serial'])
     print("load after:", subprocess.run(["uptime"], capture_output=True, text=True).stdout
           .strip())
 

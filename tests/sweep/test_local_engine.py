@@ -1,6 +1,6 @@
-"""The local thread engine (ehservo.sweep._local, issue 21): the same rows to the last bit as
-Dask's worker processes, and no process start-up, so scripts without a main guard and stdin
-work."""
+"""The local engine (ehservo.sweep._local, issue 21): forked worker processes or threads,
+the same rows to the last bit as Dask's worker processes, and no interpreter start-up, so
+scripts without a main guard and stdin work."""
 
 import os
 import subprocess
@@ -9,10 +9,18 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pytest
 from sweep_specs import short_spec
 
 from ehservo.sweep import run_sweep
-from ehservo.sweep._local import ThreadClient, run_rows
+from ehservo.sweep._local import (
+    POOL_ENV,
+    ForkClient,
+    ThreadClient,
+    fork_available,
+    local_client,
+    run_rows,
+)
 from ehservo.sweep.engine import connect
 
 SRC = str(Path(__file__).resolve().parents[2] / "src")
@@ -27,27 +35,60 @@ def _bits(df):
     return out
 
 
-def test_threads_and_dask_processes_give_the_same_rows_to_the_last_bit(client):
+def test_fork_threads_and_dask_processes_give_the_same_rows_to_the_last_bit(client,
+                                                                           monkeypatch):
     spec = short_spec()
+    forked = run_sweep(spec, workers=2)  # the default engine (forked workers on Linux)
+    one_worker = run_sweep(spec, workers=1, batch=1)  # one worker: a thread
+    monkeypatch.setenv(POOL_ENV, "threads")
     threads = run_sweep(spec, workers=2)
-    one_thread = run_sweep(spec, workers=1, batch=1)
+    monkeypatch.delenv(POOL_ENV)
     dask = run_sweep(spec, scheduler=client, batch=2)
     assert len(threads) == 6 and set(threads["status"]) == {"ok"}
     pd.testing.assert_frame_equal(_bits(threads), _bits(dask))
-    pd.testing.assert_frame_equal(_bits(threads), _bits(one_thread))
+    pd.testing.assert_frame_equal(_bits(threads), _bits(forked))
+    pd.testing.assert_frame_equal(_bits(threads), _bits(one_worker))
     rows = pd.DataFrame(run_rows(spec, workers=2))
     pd.testing.assert_frame_equal(_bits(rows[threads.columns]), _bits(threads))
 
 
-def test_default_engine_is_threads_and_processes_is_a_local_cluster():
+@pytest.mark.parametrize("choice", ["", "fork", "threads"])
+def test_default_engine_is_a_local_pool(monkeypatch, choice):
+    if choice == "fork" and not fork_available():
+        pytest.skip("no fork on this platform")
+    monkeypatch.setenv(POOL_ENV, choice)
     client, cluster = connect(None, 2)
     try:
-        assert isinstance(client, ThreadClient) and cluster is client
+        kind = ThreadClient if choice == "threads" or not fork_available() else ForkClient
+        assert type(client) is kind and cluster is client
         assert len(client.scheduler_info()["workers"]) == 2
+        fut = client.submit(os.getpid)
+        assert (fut.result() != os.getpid()) == (kind is ForkClient)  # a worker process
         assert client.submit(pow, 2, 10).result() == 1024
     finally:
         client.close()
         client.close()  # idempotent (the engine closes the client and the "cluster")
+
+
+def test_local_pool_choice_is_checked(monkeypatch):
+    assert type(local_client(1)) is ThreadClient  # one worker: nothing to fork
+    monkeypatch.setenv(POOL_ENV, "spawn")
+    with pytest.raises(ValueError, match=POOL_ENV):
+        local_client(2)
+
+
+def test_a_dead_worker_fails_its_batch_without_a_hang():
+    """A forked worker that dies: its batch fails with BrokenProcessPool (the engine makes
+    its runs error rows, not saved), no hang."""
+    if not fork_available():
+        pytest.skip("no fork on this platform")
+    client = ForkClient(2)
+    try:
+        fut = client.submit(os._exit, 3)  # the worker dies without an answer
+        with pytest.raises(Exception, match="terminated abruptly"):
+            fut.result(timeout=60)
+    finally:
+        client.close()
 
 
 def _run_unguarded(tmp_path, args, **kw):

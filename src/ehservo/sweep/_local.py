@@ -1,28 +1,45 @@
-"""The local sweep engine: runs in a pool of threads of this process, no worker processes.
+"""The local sweep engine: runs on this machine's cores without a Dask cluster.
 
-The closed loop's compiled kernel releases the GIL (``nogil=True``), so runs in threads use
-the cores in parallel, with none of a Dask LocalCluster's start-up (spawning workers that
-import numba and load the kernels before any run). It also works where spawning processes
-does not: a script without an ``if __name__ == "__main__":`` guard, ``python -`` reading
-stdin, a notebook.
+Two pools, the same task code (:func:`ehservo.sweep.engine.run_batch`) and so the same rows
+to the last bit:
 
-:class:`ThreadClient` is the part of ``distributed.Client`` the sweep engine and the tuner
-use (``submit``, ``scheduler_info``, ``close``), so they run the same task code
-(:func:`ehservo.sweep.engine.run_batch`) whatever the engine: the rows are the same to the
-last bit. :func:`run_rows` runs a whole spec and returns plain rows (no pandas), for the
-paper's band in a core install.
+* :class:`ForkClient` (the default where the ``fork`` start method exists, Linux): worker
+  processes forked from this one when the first batch is submitted. A fork copies the
+  warm process (numba's kernels already loaded, the modules imported), so a worker starts
+  in milliseconds, with none of a Dask LocalCluster's start-up (spawning interpreters that
+  import numba and load the kernels before any run), and nothing of ``__main__`` is
+  imported again: a script without an ``if __name__ == "__main__":`` guard, ``python -``
+  reading stdin and a notebook work. Each worker has its own interpreter lock, so the
+  Python part of a run (building its settings, the metrics: about a quarter of a 4 s run)
+  runs in parallel too.
+* :class:`ThreadClient`: a pool of threads of this process. The closed loop's compiled
+  kernel releases the GIL (``nogil=True``), so the kernels of two runs overlap; the Python
+  part of each run holds the GIL and does not. Used where ``fork`` is missing (Windows,
+  and macOS, whose default is ``spawn`` because frameworks there are not fork-safe), for
+  one worker, or with ``EHSERVO_LOCAL_POOL=threads``.
+
+Both are the part of ``distributed.Client`` the sweep engine and the tuner use
+(``submit``, ``scheduler_info``, ``close``). :func:`run_rows` runs a whole spec and returns
+plain rows (no pandas), for the paper's band in a core install.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
-import json
+import multiprocessing
 import os
+import signal
+import sys
+import warnings
 
-__all__ = ["PROCESSES", "ThreadClient", "as_completed_for", "run_rows"]
+__all__ = ["PROCESSES", "ForkClient", "ThreadClient", "as_completed_for", "local_client",
+           "run_rows"]
 
-#: ``scheduler=`` value of a new Dask LocalCluster of worker processes (None: threads)
+#: ``scheduler=`` value of a new Dask LocalCluster of worker processes (None: local pool)
 PROCESSES = "processes"
+#: environment variable choosing the local pool: ``fork`` (default where available) or
+#: ``threads``
+POOL_ENV = "EHSERVO_LOCAL_POOL"
 
 
 class ThreadClient:
@@ -37,27 +54,121 @@ class ThreadClient:
 
     def __init__(self, workers=None):
         self.n_workers = int(workers or os.cpu_count() or 1)
-        self._pool = concurrent.futures.ThreadPoolExecutor(
+        self._pool = self._make_pool()
+
+    def _make_pool(self):
+        return concurrent.futures.ThreadPoolExecutor(
             max_workers=self.n_workers, thread_name_prefix="ehservo-sweep")
 
     def submit(self, fn, *args, pure=False, **kwargs):  # noqa: ARG002 - Client's signature
-        """Run ``fn(*args, **kwargs)`` in a thread; returns a ``concurrent.futures.Future``."""
+        """Run ``fn(*args, **kwargs)`` in the pool; returns a ``concurrent.futures.Future``."""
         return self._pool.submit(fn, *args, **kwargs)
 
     def scheduler_info(self) -> dict:
-        """``{"workers": {...}}`` with one entry per thread (as Dask's, for the batching)."""
-        return {"workers": {f"thread-{i}": {} for i in range(self.n_workers)}}
+        """``{"workers": {...}}`` with one entry per worker (as Dask's, for the batching)."""
+        return {"workers": {f"worker-{i}": {} for i in range(self.n_workers)}}
 
     def close(self):
         """Cancel the runs not started and wait for the running ones (idempotent)."""
         self._pool.shutdown(wait=True, cancel_futures=True)
 
     def __repr__(self):
-        return f"ThreadClient(workers={self.n_workers})"
+        return f"{type(self).__name__}(workers={self.n_workers})"
+
+
+def _worker_init():
+    """In each forked worker: Ctrl-C (SIGINT to the terminal's process group) stops the
+    sweep in the parent, which ends the workers; they print no KeyboardInterrupt each."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+_warm = False
+
+
+def _warm_kernels():
+    """Load the closed loop's compiled kernel in this process (once) before it forks, so
+    that no worker loads it again: a 10 ms run of the default law and differentiator."""
+    global _warm
+    if _warm:
+        return
+    from ..simulation import simulate
+    from ..trajectories import Sine
+
+    simulate(Sine(1e-3, 1.0), duration=0.01, metrics_from=0.0)
+    _warm = True
+
+
+class ForkClient(ThreadClient):
+    """A pool of ``workers`` processes forked from this one (``concurrent.futures``'
+    ProcessPoolExecutor with the ``fork`` start method), with the methods of
+    ``distributed.Client`` that a sweep uses. The workers are forked at the first
+    ``submit``, after this process has loaded the compiled kernel.
+
+    A worker that dies (killed, out of memory) fails the batches not finished with
+    ``BrokenProcessPool``: the engine makes their runs error rows (not saved; a resume runs
+    them again).
+
+    Parameters
+    ----------
+    workers : int or None
+        Processes, >= 1 (default: the CPU count).
+    """
+
+    def _make_pool(self):
+        return None  # forked at the first submit
+
+    def submit(self, fn, *args, pure=False, **kwargs):  # noqa: ARG002 - Client's signature
+        """Run ``fn(*args, **kwargs)`` in a worker process (arguments and result pickled);
+        returns a ``concurrent.futures.Future``."""
+        if self._pool is None:
+            _warm_kernels()
+            self._pool = concurrent.futures.ProcessPoolExecutor(
+                max_workers=self.n_workers, mp_context=multiprocessing.get_context("fork"),
+                initializer=_worker_init)
+            with warnings.catch_warnings():
+                # Python >= 3.12 warns when a process with threads forks; the workers run
+                # only the sweep's own numeric code, no lock of another thread
+                warnings.simplefilter("ignore", DeprecationWarning)
+                return self._pool.submit(fn, *args, **kwargs)  # forks the workers
+        return self._pool.submit(fn, *args, **kwargs)
+
+    def close(self):
+        """Cancel the runs not started, wait for the running ones and end the workers
+        (idempotent)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+def fork_available() -> bool:
+    """True where worker processes can be forked: the ``fork`` start method exists and is
+    the platform's usual one (Linux and the other POSIX systems but macOS)."""
+    return "fork" in multiprocessing.get_all_start_methods() and sys.platform != "darwin"
+
+
+def local_client(workers=None):
+    """The local pool for ``workers`` (default: the CPU count): a :class:`ForkClient` where
+    :func:`fork_available` and more than one worker, else a :class:`ThreadClient`;
+    ``EHSERVO_LOCAL_POOL=threads`` (or ``fork``) in the environment chooses.
+
+    Raises
+    ------
+    ValueError
+        For another value of ``EHSERVO_LOCAL_POOL``, naming it.
+    """
+    n = int(workers or os.cpu_count() or 1)
+    choice = os.environ.get(POOL_ENV, "").strip().lower()
+    if choice not in ("", "fork", "threads"):
+        raise ValueError(f"{POOL_ENV}={os.environ[POOL_ENV]!r}: give 'fork' or 'threads'")
+    if choice == "threads" or (choice == "" and (n == 1 or not fork_available())):
+        return ThreadClient(n)
+    if not fork_available():
+        raise ValueError(f"{POOL_ENV}=fork: this platform ({sys.platform}) cannot fork the "
+                         "workers; give 'threads'")
+    return ForkClient(n)
 
 
 def as_completed_for(client):
-    """The ``as_completed`` that fits ``client``'s futures (threads or Dask)."""
+    """The ``as_completed`` that fits ``client``'s futures (local pool or Dask)."""
     if isinstance(client, ThreadClient):
         return concurrent.futures.as_completed
     from distributed import as_completed
@@ -66,14 +177,15 @@ def as_completed_for(client):
 
 
 def run_rows(spec, workers=None) -> list:
-    """Every run of ``spec`` in threads; its rows (dicts) sorted by run, without pandas.
+    """Every run of ``spec`` in the local pool (:func:`local_client`); its rows (dicts)
+    sorted by run, without pandas.
 
     Parameters
     ----------
     spec : str, pathlib.Path, dict, or SweepSpec
         As :func:`ehservo.sweep.run_sweep` takes it.
     workers : int or None
-        Threads (default: the CPU count).
+        Workers (default: the CPU count).
 
     Returns
     -------
@@ -84,11 +196,12 @@ def run_rows(spec, workers=None) -> list:
     from .spec import load_spec
 
     spec = load_spec(spec)
-    client = ThreadClient(workers)
+    client = local_client(workers)
     try:
-        doc = json.loads(spec.canonical())
         chunks = _batches(list(range(spec.n_runs)), spec.batch, client.n_workers)
-        futures = [client.submit(run_batch, doc, c) for c in chunks]
+        # the parsed spec travels with each task (pickled to a worker process): no task
+        # parses or validates it again
+        futures = [client.submit(run_batch, spec, c) for c in chunks]
         rows = [row for f in futures for row in f.result()]
     finally:
         client.close()

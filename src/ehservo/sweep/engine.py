@@ -1,6 +1,6 @@
 """The sweep engine: runs batched into tasks, one Parquet file per finished batch.
 
-``run_sweep(spec, out=DIR)`` runs in threads of this process (:mod:`ehservo.sweep._local`),
+``run_sweep(spec, out=DIR)`` runs in a local pool (:mod:`ehservo.sweep._local`),
 or starts a :class:`distributed.LocalCluster` of worker processes (``scheduler="processes"``)
 or connects to ``scheduler="tcp://host:port"``; it submits the runs that ``DIR/runs/`` does not
 hold yet in batches, and writes each finished batch as ``DIR/runs/part-FIRST-LAST.parquet``
@@ -526,10 +526,11 @@ def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batc
     scheduler : str, distributed.Client or None
         ``"tcp://host:port"`` of a running Dask scheduler, a connected client (left open),
         ``"processes"``: a new Dask LocalCluster of ``workers`` processes, or None (the
-        default): ``workers`` threads of this process (no start-up; works without a main
-        guard and from stdin). The rows are the same whatever the engine.
+        default): the local pool of ``workers`` processes forked from this one, or threads
+        (:mod:`ehservo.sweep._local`; no start-up; works without a main guard and from
+        stdin). The rows are the same whatever the engine.
     workers : int or None
-        Threads, or worker processes of the LocalCluster, >= 1 (default: the CPU count);
+        Local workers, or worker processes of the LocalCluster, >= 1 (default: the CPU count);
         ignored with a running scheduler.
     force : bool
         Delete the results of a different spec found in ``out`` and start again (without
@@ -696,7 +697,7 @@ def connect(scheduler=None, workers=None):
     scheduler : str, distributed.Client or None
         ``"tcp://host:port"`` of a running scheduler (10 s connection timeout), a client
         (returned as is), ``"processes"``: start a LocalCluster of worker processes, or
-        None: threads of this process (:class:`ehservo.sweep._local.ThreadClient`).
+        None: the local pool (:func:`ehservo.sweep._local.local_client`).
     workers : int or None
         Threads, or worker processes of the new LocalCluster (one thread each, no
         dashboard); default the CPU count.
@@ -712,10 +713,10 @@ def connect(scheduler=None, workers=None):
     SpecError
         Naming the scheduler when it cannot be reached.
     """
-    from ._local import PROCESSES, ThreadClient
+    from ._local import PROCESSES, local_client
 
-    if scheduler is None:  # threads of this process
-        client = ThreadClient(workers)
+    if scheduler is None:  # the local pool (forked processes or threads)
+        client = local_client(workers)
         return client, client
     from distributed import Client, LocalCluster
 
