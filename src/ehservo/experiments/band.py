@@ -32,7 +32,8 @@ from ..io.atomic import write_text_atomic
 from .paper import QUINTIC_DISTANCE, QUINTIC_DURATION, SINE_AMPLITUDE, SINE_FREQUENCY
 from .report import COMPARISONS, _fmt_len, band_cells
 
-__all__ = ["UNCERTAINTIES", "band_lines", "band_specs", "run_bands", "verdict_lines",
+__all__ = ["UNCERTAINTIES", "band_lines", "band_specs", "run_bands", "start_bands",
+           "verdict_lines",
            "write_bands_json"]
 
 #: the [plant] table of the band sweeps (value forms of ehservo.sweep)
@@ -79,26 +80,65 @@ def run_bands(quick: bool = False, seed: int = 0, runs: int | None = None, sched
     ``inside`` (bool), ``n_ok`` and ``n_bad`` (diverged or failed runs, left out of the
     percentiles).
     """
+    if scheduler is None:  # the local pool: no Dask, no pandas (a core install)
+        return start_bands(quick, seed, runs, workers).result()
+    from ..sweep import run_sweep
+    from ..sweep.engine import connect
+
     specs = band_specs(quick, seed, runs)
     rows = {}
-    if scheduler is None:  # threads of this process: no Dask, no pandas (a core install)
-        from ..sweep import run_rows
-
+    client, cluster = connect(scheduler, workers)  # one cluster for both sweeps
+    try:
         for name, spec in specs.items():
-            rows[name] = run_rows(spec, workers)
-    else:
-        from ..sweep import run_sweep
-        from ..sweep.engine import connect
+            rows[name] = run_sweep(spec, scheduler=client).to_dict("records")
+    finally:
+        if cluster is not None or isinstance(scheduler, str):
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    return _bands(rows, specs, quick, seed)
 
-        client, cluster = connect(scheduler, workers)  # one cluster for both sweeps
-        try:
-            for name, spec in specs.items():
-                rows[name] = run_sweep(spec, scheduler=client).to_dict("records")
-        finally:
-            if cluster is not None or isinstance(scheduler, str):
-                client.close()
-            if cluster is not None:
-                cluster.close()
+
+def start_bands(quick: bool = False, seed: int = 0, runs: int | None = None, workers=None):
+    """Submit both band sweeps to one local pool (:func:`ehservo.sweep._local.local_client`;
+    its worker processes are forked by the calling thread: call it before starting other
+    threads) and return a :class:`BandJob`, whose ``result()`` is :func:`run_bands`'
+    dict."""
+    from ..sweep._local import local_client, start_rows
+
+    specs = band_specs(quick, seed, runs)
+    client = local_client(workers)
+    try:
+        waits = {name: start_rows(spec, client) for name, spec in specs.items()}
+    except BaseException:
+        client.close()
+        raise
+    return BandJob(client, waits, specs, quick, seed)
+
+
+class BandJob:
+    """The band's sweeps running in a local pool (:func:`start_bands`)."""
+
+    def __init__(self, client, waits, specs, quick, seed):
+        self._client, self._waits, self._args = client, waits, (specs, quick, seed)
+        self._result = None
+
+    def result(self) -> dict:
+        """:func:`run_bands`' dict (waits for the runs; the pool is closed after)."""
+        if self._result is None:
+            try:
+                rows = {name: w() for name, w in self._waits.items()}
+            finally:
+                self._client.close()
+            self._result = _bands(rows, *self._args)
+        return self._result
+
+    def stop(self):
+        """Cancel the runs not started and close the pool (idempotent)."""
+        self._client.close()
+
+
+def _bands(rows, specs, quick, seed) -> dict:
     bands = []
     for exp_id, metric, paper_value, label in COMPARISONS:
         traj, ctrl, _ = exp_id.split("-")

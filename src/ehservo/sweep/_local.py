@@ -33,7 +33,7 @@ import sys
 import warnings
 
 __all__ = ["PROCESSES", "ForkClient", "ThreadClient", "as_completed_for", "local_client",
-           "run_rows"]
+           "run_rows", "start_rows"]
 
 #: ``scheduler=`` value of a new Dask LocalCluster of worker processes (None: local pool)
 PROCESSES = "processes"
@@ -176,6 +176,28 @@ def as_completed_for(client):
     return as_completed
 
 
+def start_rows(spec, client):
+    """Submit every run of ``spec`` to ``client`` (a local pool, :func:`local_client`) at
+    once; returns a callable that waits for them and returns :func:`run_rows`' rows.
+
+    The pool's worker processes are forked here, by the thread that calls this: call it
+    before starting other threads (``ehservo paper`` starts its band first).
+    """
+    from .engine import _batches, run_batch
+    from .spec import load_spec
+
+    spec = load_spec(spec)
+    chunks = _batches(list(range(spec.n_runs)), spec.batch, client.n_workers)
+    # the parsed spec travels with each task (pickled to a worker process): no task parses
+    # or validates it again
+    futures = [client.submit(run_batch, spec, c) for c in chunks]
+
+    def rows():
+        return sorted((row for f in futures for row in f.result()), key=lambda r: r["run"])
+
+    return rows
+
+
 def run_rows(spec, workers=None) -> list:
     """Every run of ``spec`` in the local pool (:func:`local_client`); its rows (dicts)
     sorted by run, without pandas.
@@ -192,17 +214,8 @@ def run_rows(spec, workers=None) -> list:
     list of dict
         One row per run: the columns of :func:`ehservo.sweep.run_sweep`'s frame.
     """
-    from .engine import _batches, run_batch
-    from .spec import load_spec
-
-    spec = load_spec(spec)
     client = local_client(workers)
     try:
-        chunks = _batches(list(range(spec.n_runs)), spec.batch, client.n_workers)
-        # the parsed spec travels with each task (pickled to a worker process): no task
-        # parses or validates it again
-        futures = [client.submit(run_batch, spec, c) for c in chunks]
-        rows = [row for f in futures for row in f.result()]
+        return start_rows(spec, client)()
     finally:
         client.close()
-    return sorted(rows, key=lambda r: r["run"])
