@@ -26,6 +26,7 @@ nav:
   - On a microcontroller: microcontroller.md
   - The paper, corrected: paper-corrected.md
   - Single-rod cylinders: single-rod.md
+  - Derivations of the laws: derivations.md
   - Adaptive robust control: adaptive-robust.md
   - API reference:
       - differentiators: api/differentiators.md

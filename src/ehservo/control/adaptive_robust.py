@@ -24,16 +24,11 @@ while the update points outwards; per sample this is a clip into the bounds)::
 
 ``phi_d`` is the regressor at the desired trajectory (desired compensation applied to the
 adaptation: no velocity or acceleration estimate in it, so the differentiator's noise does
-not correlate with e3 through it and cannot drift theta_1 at rest). With ``V_a = V_DC +
-theta~^T Gamma^-1 theta~ / 2`` (theta~ = theta^ - theta):
-
-    V_a' = -c1 e1^2 - c2 e2^2 / gamma1 - (c3 + gamma2'/(2 gamma2)) e3^2 / (gamma1 gamma2)
-           - e3 Delta / (gamma1 gamma2)
-           + e3 g (u_s - theta~_1 (u - u_d)) / (gamma1 gamma2)
-           + theta~^T (Gamma^-1 theta^' - tau)
-
-the last term is <= 0 by the projection, and the robust term bounds the middle one
-(:func:`arc_vdot_terms`, tested in tests/control/test_adaptive_robust.py). That is the law
+not correlate with e3 through it and cannot drift theta_1 at rest). With
+``V_a = V_DC + theta~^T Gamma^-1 theta~ / 2`` (theta~ = theta^ - theta) the projection makes
+the adaptation's term of V_a' <= 0 and the robust term bounds the parameter error's
+(:func:`arc_vdot_terms`, tested in tests/control/test_adaptive_robust.py; the derivation:
+docs/adaptive-robust.md, "Error system and Lyapunov function"). That is the law
 with ``tuning="e3", f_tau=None``. By default (``tuning="e1"``) the adaptation integrates the
 position part of e3, ``c1 (c1 + c2) e1`` (e3 once e1 is steady), smoothed at ``f_tau``: e3
 carries the differentiator's lag, in phase with the regressor on a sine, which biases the

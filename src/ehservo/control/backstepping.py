@@ -6,24 +6,16 @@ with ``X = [y, v, a]`` [m, m/s, m/s^2]; f3 [m/s^3] and g3 [m/s^3 per unit u] are
 parameter array ``pm`` (which may differ from the simulated bench) and the measured
 pressures p1, p2, pP, pT [Pa].
 
-Derivation (by hand, checked numerically in ``tests/control/test_backstepping.py``)::
+Law (eq. (16), with eq. (17)'s gains corrected: docs/paper-corrected.md)::
 
-    e1 = y - y_d,              alpha_1 = v_d - c1 e1,           e2 = v - alpha_1
-    e1' = v - v_d = -c1 e1 + e2                                          (18), row 1
-    e2' = a - alpha_1' = a - a_d + c1 e1'; impose e2' = e3 - c2 e2 - e1  (18), row 2
-      => alpha_2 = a_d - c1 e1' - c2 e2 - e1 = a_d + (c1^2 - 1) e1 - (c1 + c2) e2
-    e3 = a - alpha_2
-    e3' = a' - a_d' - (c1^2 - 1) e1' + (c1 + c2) e2'
-        = a' - a_d' + (c1^3 - 2 c1 - c2) e1 + (1 - c1^2 - c1 c2 - c2^2) e2 + (c1 + c2) e3
-    impose e3' = -e2 - c3 e3 with a' = f3 + g3 u:
-      g3 u = -f3 + a_d' - k1 e1 - k2 e2 - k3 e3                          (16)
-      k1 = c1^3 - 2 c1 - c2,  k2 = 2 - c1^2 - c1 c2 - c2^2,  k3 = c1 + c2 + c3
-    (eq. (17) as printed swaps k1 and k2; docs/paper-corrected.md.)
-    With V = (e1^2 + e2^2 + e3^2) / 2 (eq. (21)) the cross terms cancel:
-    V' = -c1 e1^2 - c2 e2^2 - c3 e3^2.
+    e1 = y - y_d,   alpha_1 = v_d - c1 e1,   e2 = v - alpha_1,
+    alpha_2 = a_d + (c1^2 - 1) e1 - (c1 + c2) e2,   e3 = a - alpha_2
+    g3 u = -f3 + a_d' - k1 e1 - k2 e2 - k3 e3
+    k1 = c1^3 - 2 c1 - c2,  k2 = 2 - c1^2 - c1 c2 - c2^2,  k3 = c1 + c2 + c3
 
-Error dynamics: ``e' = [[-c1, 1, 0], [-1, -c2, 1], [0, -1, -c3]] e``, characteristic polynomial
-``s^3 + (c1+c2+c3) s^2 + (c1 c2 + c1 c3 + c2 c3 + 2) s + (c1 c2 c3 + c1 + c3)``.
+so that ``V = (e1^2 + e2^2 + e3^2) / 2`` (eq. (21)) has ``V' = -c1 e1^2 - c2 e2^2 - c3 e3^2``.
+The derivation and the error dynamics: docs/derivations.md, "Backstepping, eq. (16)"
+(checked numerically in ``tests/control/test_backstepping.py``).
 
 Branch of eq. (10): g3 depends on sign(u) through chi_1, chi_2. Inside the physical domain
 (11) g3 > 0 on both branches, so sign(u) = sign(w) with ``w = -f3 + a_d' - k.e``; g3 is
@@ -41,38 +33,13 @@ Design-model friction: f3 contains ``hdot = h'(v) a``. The bench's smoothed dry 
 estimate that term chatters near velocity reversals. :func:`design_params` therefore gives
 the controller's model ``v_tanh = 0.02 m/s`` (``h'(0) = 3e3 N s/m``) by default.
 
-Default gains (c1, c2, c3) = (50, 700, 700) [1/s]. The continuous-time design of eq. (16)
-cancels the hydraulic stiffness ``S^2 beta / M (1/V1 + 1/V2) v`` (omega_h ~ 1770 rad/s,
-285 Hz) by velocity feedback, which a 1 kHz zero-order hold does poorly (omega_h T ~ 1.8 rad):
-with c1 = c2 = c3 = 20 the sampled loop of the linearised plant (with the 1 kHz spool, exact
-states) has its dominant poles at about -0.4 +- 2j rad/s (nearly marginal); with
-(30, 500, 500) at about -45 +- 21j rad/s. Two limits bound the inner gains:
-
-- with exact states the sampled loop in motion (friction slope h' = 0 in f3) is stable only
-  for c2 = c3 up to about 700 over |y| <= 0.05 m (the inner acceleration loop has
-  k3 = c1 + c2 + c3 and k3 T must stay well below 2; (30, 1000, 1000) limit-cycles at 500 Hz
-  with exact states and only works behind the ARD's low-pass) -- checked by
-  tests/simulation (exact-state sine tracking without chattering);
-- behind the ARD the loop wanders when the reference holds (about +-0.1 mm at 5-8 Hz; 0.2 mm
-  peak-to-peak over the polynomial's final hold, while fed the true states it holds 1 um).
-  The cause is the VELOCITY estimate, structurally: eq. (16) cancels f3's hydraulic stiffness
-  ``a2 v`` (a2 = omega_h^2 = 3.4e6 1/s^2 at 50 mm) with the estimated velocity, while its
-  error polynomial only has ``q1 = c1 c2 + c1 c3 + c2 c3 + 2`` (5.6e5), so the law feeds
-  ``(a2 - q1) / g3`` of the velocity estimate back positively and the error obeys
-  ``e1 = (a2 - q1) / (s^3 + q2 s^2 + q1 s + q0) n_v`` with ``n_v = v_hat - v``: 0.114 m per
-  m/s at DC, low-passed near c1 (:func:`ehservo.analysis.error_sensitivity`; the sampled
-  linear model fed the logged estimate errors predicts the simulated wander within 25 %,
-  ``tests/analysis``). It is not the 285 Hz content of the acceleration nor the ARD's gains
-  at rest (an earlier explanation here, wrong): the ringing is excited by this loop. No
-  usable gains reach q1 = a2 (that needs c1 + c2 + c3 >= sqrt(3 a2) ~ 3000 1/s); the
-  structural cure is :mod:`ehservo.control.desired_compensation`.
-(50, 700, 700) is kept as the best compromise found in closed-loop simulations of the paper's
-trajectories (exact states: 30 um mean error on the 50 mm sine; with the ARD: 72 um).
-Sensitivity: the law divides by the model's g3, so a valve gain R 20 % lower in the model
-than in the plant raises the loop gain by 25 % and the loop chatters (reported by
-``ehservo paper``). The paper's "velocity and acceleration gains about 20 and 10" are in
-unstated units; they are not used. Away from mid-stroke omega_h grows (2100 rad/s at
-|y| = 0.1 m) and no c stays usable near the stroke ends.
+Default gains (c1, c2, c3) = (50, 700, 700) [1/s]: the best compromise found in closed-loop
+simulations of the paper's trajectories, bounded by the 1 kHz zero-order hold (c2 = c3 up to
+about 700 with exact states) and by the law's positive feedback of the velocity estimate,
+``(a2 - q1) / g3`` with ``q1 = c1 c2 + c1 c3 + c2 c3 + 2``, which makes the loop wander at
+hold behind a differentiator (:mod:`ehservo.control.desired_compensation` is the structural
+cure). Why, with the numbers: docs/derivations.md, "Why the default gains are (50, 700,
+700)".
 """
 
 from __future__ import annotations

@@ -9,35 +9,14 @@ Law (u normalised, saturated to [-1, 1])::
 
 with y, y_d [m], v_d [m/s], a_d [m/s^2] (one K_vu for a double rod: K_vu_ret = K_vu).
 
-Where the numbers come from (the linearised design model at y0, states [y, v, a],
-:func:`ehservo.plant.linearize`): ``y''' = -a1 y'' - a2 y' + b0 u``, i.e. the velocity
-transfer ``v / u = b0 / (s^2 + a1 s + a2)``. At low frequency this is
-``K_vu (1 - (a1 / a2) s + ...)`` with ``K_vu = b0 / a2`` [m/s per unit u] the valve's no-load
-velocity gain (0.50 m/s on the paper bench); the 1 kHz spool adds a lag
-``2 zeta_v / omega_v`` [s]. The feedforward inverts that first-order part:
-``T_ff = a1 / a2 + 2 zeta_v / omega_v`` (2.4e-4 s on the paper bench), so the position loop
-only corrects what the feedforward misses.
-
-Single rod (``area_ratio`` alpha != 1, docs/single-rod.md): the valve's steady velocity per
-unit u differs by direction and is NOT ``b0 / a2`` (the [y, v, a] model projects the two
-chambers on the load force; at steady speed both flows must match ``A1 v`` and ``A2 v``,
-which sets the pressures instead). At opening u > 0, ``A1 v = R_tot u sqrt(pP - p1)``,
-``A2 v = R_tot u sqrt(p2 - pT)`` and ``A1 p1 - A2 p2 = -M g_y`` give the pressures
-independent of u and ``v = u R_tot sqrt((A1 pP - A2 pT + M g_y) / (A1^3 + A2^3))``; at
-u < 0, ``|v| = |u| R_tot sqrt((A2 pP - A1 pT - M g_y) / (A1^3 + A2^3))``
-(:meth:`ehservo.plant.BenchParams.velocity_capacity`): linear in u each way, so the
-defaults are ``K_vu, K_vu_ret = velocity_capacity()`` of the model (0.646 and 0.501 m/s at
-area ratio 0.6 on the paper bench, where ``b0 / a2`` gives 0.697 and 0.540). The double rod
-keeps ``b0 / a2`` both ways (equal to the extending no-load speed; gravity makes the
-retracting one 0.7 % higher on the paper bench).
-
-Gain rule: with the loop ``K / (s (s^2 / w_h^2 + 2 zeta_h s / w_h + 1))`` (``w_h^2 = a2``,
-``2 zeta_h w_h = a1``) the return difference at the hydraulic resonance is
-``|1 + L| ~ 1 - K / a1``: the continuous loop loses stability at ``K = a1`` (the classic
-``K_v < 2 zeta_h omega_h`` of valve-controlled cylinders) and keeps a modulus margin of 0.5
-for ``K <= a1 / 2``. Hence ``K = a1 / 2`` of the design model (viscous damping only: 25.4 1/s
-on the paper bench, whose ``a1 = b / M`` is 50.8 1/s). A bench with more damping (friction,
-leakage) allows more; give ``K`` to override.
+Defaults (from the linearised design model at y0, :func:`ehservo.plant.linearize`):
+``K_vu = b0 / a2`` [m/s per unit u], the valve's no-load velocity gain (0.50 m/s on the paper
+bench; for a single rod, ``area_ratio`` != 1, ``K_vu, K_vu_ret =
+BenchParams.velocity_capacity()`` of the model instead, docs/single-rod.md);
+``T_ff = a1 / a2 + 2 zeta_v / omega_v`` [s], the first-order lag of valve and spool that the
+feedforward inverts; ``K = a1 / 2`` [1/s] of the design model, the gain that keeps a modulus
+margin of 0.5 at the hydraulic resonance (25.4 1/s on the paper bench); give ``K`` to
+override. Where these come from: docs/derivations.md, "The textbook servo".
 """
 
 from __future__ import annotations
