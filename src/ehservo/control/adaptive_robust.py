@@ -178,7 +178,7 @@ def adaptive_robust_u(yd, vd, ad, jd, y, v, a, p1, p2, pP, pT, gains, pm, state,
 
 def arc_vdot_terms(e1, e2, e3, delta, gamma2_dot, theta_err, theta_dot, tau, u, u_d, g,
                    c1, c2, c3, gamma1, gamma2, k_r, Gamma):
-    """The terms of V_a' (module docstring) at one state, for the identity test.
+    """The terms of V_a' (docs/adaptive-robust.md) at one state, for the identity test.
 
     Parameters
     ----------
@@ -249,13 +249,13 @@ class AdaptiveRobust:
         Initial valve-input offset estimate [fraction of rated input], inside d_bounds.
     f_tau : float or None
         Corner frequency [Hz] of the first-order smoothing of e3 in the adaptation (not in the
-        feedback), > 0; None: none (the Lyapunov identity of the module docstring is exact
-        only then). The acceleration estimate's noise in e3 (2.9 m/s^2 RMS with the ARD) makes
+        feedback), > 0; None: none (the Lyapunov identity of docs/adaptive-robust.md is
+        exact only then). The acceleration estimate's noise in e3 (2.9 m/s^2 RMS with the ARD) makes
         theta_1^ wander at a useful adaptation rate; smoothing it at 20 Hz, 40 times the
         sine's frequency, keeps the band where the estimates move.
     tuning : {"e1", "e3"}
         The error the adaptation integrates: ``"e3"``, the Lyapunov design's (the identity of
-        the module docstring, exact with ``f_tau=None``), or ``"e1"`` (default), its position
+        docs/adaptive-robust.md, exact with ``f_tau=None``), or ``"e1"`` (default), its position
         part ``c1 (c1 + c2) e1``, the value e3 takes once e1 is steady. e3 carries the
         differentiator's lag (a_hat - a is in phase with the jerk on the sine, so with the
         regressor's stiffness term), which biases R_scale (1.006 on the ideal bench) and

@@ -144,7 +144,8 @@ class DesiredCompensation:
     Parameters
     ----------
     c1 : float
-        Error-system gain of e1 [1/s], > 0 (default 50: the rule of the module docstring).
+        Error-system gain of e1 [1/s], > 0 (default 50: the rule of docs/derivations.md,
+        "The gains").
     c2 : float
         Error-system gain of e2 [1/s], > 0 (default 100).
     c3 : float
