@@ -1,7 +1,8 @@
 """The paper's numbers against a band: 5th-95th percentile over the bench's uncertainty.
 
-One Monte Carlo sweep per trajectory (threads of this process, or Dask with a
-``scheduler``: :func:`ehservo.sweep.run_sweep`), both
+One Monte Carlo sweep per trajectory (the local pool of :mod:`ehservo.sweep._local`, worker
+processes forked from this one or threads; or Dask with a ``scheduler``:
+:func:`ehservo.sweep.run_sweep`), both
 controllers with the ARD, over these documented uncertainties of the simulated bench
 (the controller keeps its nominal design model, as on a real bench):
 
