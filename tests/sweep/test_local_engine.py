@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 from sweep_specs import short_spec
 
-from ehservo.sweep import run_sweep
+from ehservo.sweep import load_results, run_sweep
 from ehservo.sweep._local import (
     POOL_ENV,
     ForkClient,
@@ -101,7 +101,7 @@ SCRIPT = f"""
 import sys
 sys.path.insert(0, {str(Path(__file__).parent)!r})
 from sweep_specs import short_spec
-from ehservo.sweep import run_sweep
+from ehservo.sweep import load_results, run_sweep
 df = run_sweep(short_spec(sweep={{"runs": 1}}), workers=2)
 print("rows", len(df), sorted(set(df["status"])))
 """
@@ -113,3 +113,32 @@ def test_run_sweep_from_a_script_without_main_guard_and_from_stdin(tmp_path):
         out = _run_unguarded(tmp_path, args, input=stdin)
         assert out.returncode == 0, out.stderr
         assert out.stdout.strip().splitlines()[-1] == "rows 2 ['ok']", out.stdout
+
+
+def _dies_on_run_3(doc, indices):
+    """run_batch, except that the worker process dies on run 3 (as killed or out of memory)."""
+    from ehservo.sweep.engine import run_batch
+
+    if 3 in indices:
+        os._exit(1)
+    return run_batch(doc, indices)
+
+
+def test_a_dead_forked_worker_makes_its_runs_error_rows_and_saves_the_others(tmp_path,
+                                                                              monkeypatch):
+    if not fork_available():
+        pytest.skip("no fork on this platform")
+    import ehservo.sweep.engine as engine
+
+    monkeypatch.setattr(engine, "run_batch", _dies_on_run_3)  # the forked workers inherit it
+    df = run_sweep(short_spec(), out=tmp_path / "sw", workers=2, batch=1)
+    assert len(df) == 6 and df.loc[df["run"] == 3, "status"].item() == "error"
+    assert "BrokenProcessPool" in df.loc[df["run"] == 3, "error"].item()
+    # the pool is broken from then on: the batches not finished are error rows too, and
+    # only the finished ones are saved
+    lost = set(df.loc[df["status"] == "error", "run"])
+    saved = load_results(tmp_path / "sw")
+    assert set(saved["run"]) == set(range(6)) - lost if len(saved) else lost == set(range(6))
+    monkeypatch.undo()
+    resumed = run_sweep(short_spec(), out=tmp_path / "sw", workers=2)  # a resume runs the rest
+    assert len(resumed) == 6 and set(resumed["status"]) == {"ok"}

@@ -835,7 +835,8 @@ def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done, ti
         # the parsed spec travels with each task (pickled for Dask: no task parses or
         # validates it)
         futures = {client.submit(run_batch, spec, c, pure=False): c for c in chunks}
-        if isinstance(client, ThreadClient):  # threads of this process: no worker can die
+        if isinstance(client, ThreadClient):  # the local pool (a dead forked worker fails
+            # its batches with BrokenProcessPool: their runs become error rows, not saved)
             for fut in as_completed_for(client)(list(futures)):
                 collect(fut, futures[fut])
             return frames
