@@ -82,6 +82,24 @@ def _worker_init():
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+_task_thread = None
+
+
+def _in_worker_thread(fn, args, kwargs):
+    """``fn(*args, **kwargs)`` in a thread of the worker process, not its main thread.
+
+    ``simulate`` called from a main thread runs its compiled loop in a new thread so that
+    Ctrl-C interrupts it at once (:func:`ehservo.simulation.api._interruptible`): one thread
+    started and joined per run, about 0.4 ms of a 5 ms run. A worker ignores SIGINT (the
+    parent ends it), so its runs go to one long-lived thread instead.
+    """
+    global _task_thread
+    if _task_thread is None:
+        _task_thread = concurrent.futures.ThreadPoolExecutor(
+            1, thread_name_prefix="ehservo-worker")
+    return _task_thread.submit(fn, *args, **kwargs).result()
+
+
 _warm = False
 
 
@@ -129,8 +147,9 @@ class ForkClient(ThreadClient):
                 # Python >= 3.12 warns when a process with threads forks; the workers run
                 # only the sweep's own numeric code, no lock of another thread
                 warnings.simplefilter("ignore", DeprecationWarning)
-                return self._pool.submit(fn, *args, **kwargs)  # forks the workers
-        return self._pool.submit(fn, *args, **kwargs)
+                # the first submit forks the workers
+                return self._pool.submit(_in_worker_thread, fn, args, kwargs)
+        return self._pool.submit(_in_worker_thread, fn, args, kwargs)
 
     def close(self):
         """Cancel the runs not started, wait for the running ones and end the workers
