@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from pathlib import Path
@@ -87,8 +88,7 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
             # python-control, pure Python: with a lock of their own), or a thread where
             # processes do not fork
             cancel = threading.Event()
-            fig_job = start_call(_figures, name="ehservo-figures", out=out, results=results,
-                                 plant=plant, quick=quick, cancel=cancel)
+            fig_jobs = _start_figures(out, results, plant, quick, cancel)
             try:
                 studies = run_studies(plant, seed=seed, quick=quick)
                 studies["imperfections"] = imperfection_study(plant, seed=seed, quick=quick)
@@ -96,9 +96,10 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
                 seconds = time.perf_counter() - t0
                 if progress:
                     progress(total, total, "figures")
-                figures, studies["sensitivity"] = fig_job.result()
+                figures, studies["sensitivity"] = _join_figures(fig_jobs)
             except BaseException:
-                fig_job.stop()  # stop the figures before the folder is removed
+                for job in fig_jobs:
+                    job.stop()  # stop the figures before the folder is removed
                 raise
             paths = _write_outputs(out, results, metrics, studies, plant, seed, quick, command,
                                    seconds, band_job, figures)
@@ -114,16 +115,57 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
             "bands": bands}
 
 
-def _figures(out: Path, results, plant, quick, cancel):
-    """The figures (with the Bode plot last) and the sensitivity study: (paths, study).
-    matplotlib is imported here, in the figure thread."""
+#: the runs each figure process draws: two groups, each holding every run its figures need,
+#: in the order :func:`ehservo.experiments.figures.write_figures` draws them (the sine runs'
+#: figures come first), so that the two lists of paths, joined, are in that order
+FIGURE_GROUPS = (("sine-linear-ard", "sine-linear-central", "sine-backstepping-ard",
+                  "sine-backstepping-central"),
+                 ("quintic-linear-ard", "quintic-backstepping-ard",
+                  "sine-desired-compensation-ard", "quintic-desired-compensation-ard"))
+
+
+def _figures(out: Path, results, plant, quick, cancel, group=None):
+    """Figures of the runs of ``FIGURE_GROUPS[group]`` (every run with None) and, in group 0
+    (or with None), the sensitivity study; in group 1 (or with None) the Bode plot, last:
+    (paths, study or None). matplotlib is imported here, in the figure process or thread."""
     from .figures import write_figures
 
     fig_dir = out / "figures"
-    fig_dir.mkdir()
-    figures = write_figures(results, fig_dir, cancel=cancel)
-    sens = sensitivity_study(plant, design_params(plant), results, quick)
-    write_bode(fig_dir / "sensitivity_bode.png", plant, figures)
+    fig_dir.mkdir(exist_ok=True)
+    mine = results if group is None else {k: v for k, v in results.items()
+                                          if k in FIGURE_GROUPS[group]}
+    figures = write_figures(mine, fig_dir, cancel=cancel)
+    sens = None
+    if group in (None, 0):
+        sens = sensitivity_study(plant, design_params(plant), results, quick)
+    if group in (None, 1):
+        write_bode(fig_dir / "sensitivity_bode.png", plant, figures)
+    return figures, sens
+
+
+def _start_figures(out: Path, results, plant, quick, cancel) -> list:
+    """The figure work in two processes forked from this one (each with its own GIL), or in
+    one thread where processes do not fork; a list of calls (``result()``, ``stop()``)."""
+    from ..sweep._local import POOL_ENV, fork_available
+
+    grouped = {k for g in FIGURE_GROUPS for k in g}
+    forked = fork_available() and os.environ.get(POOL_ENV, "").strip().lower() != "threads"
+    if not forked or not set(results) <= grouped:
+        return [start_call(_figures, name="ehservo-figures", out=out, results=results,
+                           plant=plant, quick=quick, cancel=cancel)]
+    (out / "figures").mkdir()
+    return [start_call(_figures, name=f"ehservo-figures-{g}", out=out, results=results,
+                       plant=plant, quick=quick, cancel=cancel, group=g)
+            for g in range(len(FIGURE_GROUPS))]
+
+
+def _join_figures(jobs):
+    """(paths in write_figures' order with the Bode plot last, sensitivity study)."""
+    figures, sens = [], None
+    for job in jobs:
+        paths, study = job.result()
+        figures += paths
+        sens = study if study is not None else sens
     return figures, sens
 
 
