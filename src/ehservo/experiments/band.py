@@ -74,15 +74,17 @@ def band_specs(quick: bool = False, seed: int = 0, runs: int | None = None) -> d
 
 
 def run_bands(quick: bool = False, seed: int = 0, runs: int | None = None, scheduler=None,
-              workers=None) -> dict:
+              workers=None, threads: bool = False) -> dict:
     """Run the band sweeps; returns ``{"bands": [...], "runs": n, "uncertainties": ...}``.
 
     Each entry of ``bands``: experiment ID, metric, paper value, p5, median, p95 [SI],
     ``inside`` (bool), ``n_ok`` and ``n_bad`` (diverged or failed runs, left out of the
-    percentiles).
+    percentiles). Without a ``scheduler`` the runs go to the local pool
+    (:func:`ehservo.sweep._local.local_client`), or to threads of this process with
+    ``threads=True``.
     """
     if scheduler is None:  # the local pool: no Dask, no pandas (a core install)
-        return start_bands(quick, seed, runs, workers).result()
+        return start_bands(quick, seed, runs, workers, threads=threads).result()
     from ..sweep import run_sweep
     from ..sweep.engine import connect
 
@@ -100,15 +102,19 @@ def run_bands(quick: bool = False, seed: int = 0, runs: int | None = None, sched
     return _bands(rows, specs, quick, seed)
 
 
-def start_bands(quick: bool = False, seed: int = 0, runs: int | None = None, workers=None):
-    """Submit both band sweeps to one local pool (:func:`ehservo.sweep._local.local_client`;
-    its worker processes are forked by the calling thread: call it before starting other
-    threads) and return a :class:`BandJob`, whose ``result()`` is :func:`run_bands`'
-    dict."""
-    from ..sweep._local import local_client, start_rows
+def start_bands(quick: bool = False, seed: int = 0, runs: int | None = None, workers=None,
+                threads: bool = False):
+    """Submit both band sweeps to one local pool and return a :class:`BandJob`, whose
+    ``result()`` is :func:`run_bands`' dict.
+
+    The pool is :func:`ehservo.sweep._local.local_client`'s (worker processes forked by the
+    calling thread), or threads of this process with ``threads=True`` (``ehservo paper``:
+    measured faster there, its other work keeping the cores busy).
+    """
+    from ..sweep._local import ThreadClient, local_client, start_rows
 
     specs = band_specs(quick, seed, runs)
-    client = local_client(workers)
+    client = ThreadClient(workers) if threads else local_client(workers)
     try:
         waits = {name: start_rows(spec, client) for name, spec in specs.items()}
     except BaseException:
