@@ -1,12 +1,11 @@
 """``ehservo paper`` with warm caches: wall and CPU time of the whole command.
 
 Runs ``python -m ehservo.cli paper --out DIR`` (the console script's code) as a child
-process ``--repeat`` times with the default local pool (the band's workers and the figures
-in processes forked from the command) and, alternating with it, with
-``EHSERVO_LOCAL_POOL=threads`` (both in threads of the command's process, as before issue
-21's fork), after one warm-up run (numba's cache, the imports). Prints each run's wall time,
-its CPU time (user + sys of the command and its children: what a shared machine inflates
-least) and ``uptime`` before and after; the target (issue 21) is <= 10 s wall on 2 cores.
+process ``--repeat`` times after one warm-up run (numba's cache, the imports). Prints each
+run's wall time, its CPU time (user + sys of the command and its children: what a shared
+machine inflates least) and ``uptime`` before and after; the target (issue 21) is <= 10 s
+wall on 2 cores. ``--env NAME=VALUE`` (repeatable) sets a variable in the command's
+environment, e.g. ``EHSERVO_LOCAL_POOL=threads``.
 
     python benchmarks/bench_paper.py [--repeat 3] [--quick]
 """
@@ -42,18 +41,20 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="ehservo paper --quick")
+    ap.add_argument("--env", action="append", default=[], metavar="NAME=VALUE")
     args = ap.parse_args(argv)
-    env = {k: v for k, v in os.environ.items() if k != "EHSERVO_LOCAL_POOL"}
-    engines = {"fork (default)": env, "threads": {**env, "EHSERVO_LOCAL_POOL": "threads"}}
+    env = dict(os.environ)
+    for item in args.env:
+        name, _, value = item.partition("=")
+        env[name] = value
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "paper")
         print("load before:", _uptime())
         _run(out, env, args.quick)  # warm-up: numba's cache, the imports
         for i in range(args.repeat):
-            for name, e in engines.items():
-                wall, cpu = _run(out, e, args.quick)
-                print(f"run {i + 1}, {name:15s} {wall:6.2f} s wall, {cpu:6.2f} s CPU "
-                      f"({_uptime().split('load average: ')[-1]})")
+            wall, cpu = _run(out, env, args.quick)
+            print(f"run {i + 1}: {wall:6.2f} s wall, {cpu:6.2f} s CPU "
+                  f"({_uptime().split('load average: ')[-1]})")
         print("load after:", _uptime())
 
 
