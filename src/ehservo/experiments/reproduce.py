@@ -71,8 +71,11 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
     t0 = time.perf_counter()
     total = len(EXPERIMENTS)
     # the band's runs (threads, the compiled loop without the GIL) go on beside the
-    # experiments, the side studies and the figures; joined before the report needs them
-    band_job = _start(run_bands, quick=quick, seed=seed) if band else None
+    # experiments, the side studies and the figures; joined before the report needs them.
+    # Forked workers (the sweeps' default), and the figures in forked processes, were
+    # measured slower here: 12-18 s wall and 15-19 s of CPU against 10-14 s and 13-15 s
+    # (benchmarks/bench_paper.py, load average 3-5)
+    band_job = _start(run_bands, quick=quick, seed=seed, threads=True) if band else None
     for i, exp in enumerate(EXPERIMENTS):
         if progress:
             progress(i, total, exp.id)

@@ -102,7 +102,8 @@ def connect(scheduler=None, workers=None):
     scheduler : str, distributed.Client or None
         ``"tcp://host:port"`` of a running scheduler (10 s connection timeout), a client
         (returned as is), ``"processes"``: start a LocalCluster of worker processes, or
-        None: threads of this process (:class:`ehservo.sweep._local.ThreadClient`).
+        None: the local pool (:func:`ehservo.sweep._local.local_client`: processes forked
+        from this one, or threads).
     workers : int or None
         Threads, or worker processes of the new LocalCluster (one thread each, no
         dashboard); default the CPU count.
@@ -118,10 +119,10 @@ def connect(scheduler=None, workers=None):
     SpecError
         Naming the scheduler when it cannot be reached.
     """
-    from ._local import PROCESSES, ThreadClient
+    from ._local import PROCESSES, local_client
 
-    if scheduler is None:  # threads of this process
-        client = ThreadClient(workers)
+    if scheduler is None:  # the local pool (forked processes or threads)
+        client = local_client(workers)
         return client, client
     from distributed import Client, LocalCluster
 

@@ -1,7 +1,7 @@
 """The sweep engine: :func:`run_sweep`, a spec's runs batched into tasks, one Parquet file per
 finished batch.
 
-``run_sweep(spec, out=DIR)`` runs in threads of this process (:mod:`ehservo.sweep._local`),
+``run_sweep(spec, out=DIR)`` runs in a local pool (:mod:`ehservo.sweep._local`),
 or starts a :class:`distributed.LocalCluster` of worker processes (``scheduler="processes"``)
 or connects to ``scheduler="tcp://host:port"``; it submits the runs that ``DIR/runs/`` does not
 hold yet in batches, and writes each finished batch as ``DIR/runs/part-FIRST-LAST.parquet``.
@@ -85,10 +85,11 @@ def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batc
     scheduler : str, distributed.Client or None
         ``"tcp://host:port"`` of a running Dask scheduler, a connected client (left open),
         ``"processes"``: a new Dask LocalCluster of ``workers`` processes, or None (the
-        default): ``workers`` threads of this process (no start-up; works without a main
-        guard and from stdin). The rows are the same whatever the engine.
+        default): the local pool of ``workers`` processes forked from this one, or threads
+        (:mod:`ehservo.sweep._local`; no start-up; works without a main guard and from
+        stdin). The rows are the same whatever the engine.
     workers : int or None
-        Threads, or worker processes of the LocalCluster, >= 1 (default: the CPU count);
+        Local workers, or worker processes of the LocalCluster, >= 1 (default: the CPU count);
         ignored with a running scheduler.
     force : bool
         Delete the results of a different spec found in ``out`` and start again (without
