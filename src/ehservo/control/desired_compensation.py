@@ -144,8 +144,8 @@ class DesiredCompensation:
     """Desired-compensation backstepping controller (module docstring).
 
     Each field declares its unit, range and meaning once (:func:`ehservo.fields.quantity`);
-    ``c1`` = 50 follows the rule of docs/derivations.md ("The gains"); ``k_i`` = 0 (default) means no
-    integral action (:mod:`ehservo.control.integral`).
+    ``c1`` = 50 follows the rule of docs/derivations.md ("The gains"); ``k_i`` = 0 (default)
+    means no integral action (:mod:`ehservo.control.integral`).
     """
 
     c1: float = quantity(50.0, unit="1/s", doc="error-system gain of e1", bounds=(0, None),
