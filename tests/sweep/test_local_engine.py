@@ -117,7 +117,7 @@ def test_run_sweep_from_a_script_without_main_guard_and_from_stdin(tmp_path):
 
 def _dies_on_run_3(doc, indices):
     """run_batch, except that the worker process dies on run 3 (as killed or out of memory)."""
-    from ehservo.sweep.engine import run_batch
+    from ehservo.sweep.worker import run_batch
 
     if 3 in indices:
         os._exit(1)
@@ -128,9 +128,10 @@ def test_a_dead_forked_worker_makes_its_runs_error_rows_and_saves_the_others(tmp
                                                                               monkeypatch):
     if not fork_available():
         pytest.skip("no fork on this platform")
-    import ehservo.sweep.engine as engine
+    import ehservo.sweep.cluster as cluster
 
-    monkeypatch.setattr(engine, "run_batch", _dies_on_run_3)  # the forked workers inherit it
+    # the task run_sweep submits (the forked workers inherit the patch)
+    monkeypatch.setattr(cluster, "run_batch", _dies_on_run_3)
     df = run_sweep(short_spec(), out=tmp_path / "sw", workers=2, batch=1)
     assert len(df) == 6 and df.loc[df["run"] == 3, "status"].item() == "error"
     assert "BrokenProcessPool" in df.loc[df["run"] == 3, "error"].item()
