@@ -63,9 +63,8 @@ def _local_cluster_settings():
       10 ms for the dashboard, and this cluster has no dashboard.
     * Workers without Dask's ``MALLOC_TRIM_THRESHOLD_=65536`` (its nanny sets it so that
       long-lived workers hand memory back to the OS; it also fixes glibc's mmap threshold,
-      so each run's arrays are mapped and page-faulted afresh). Measured in alternation,
-      3 clusters each, 1000 runs: 5.07 against 5.25 s of worker CPU, 2.75 against 2.85 s
-      of wall time. A sweep's worker holds a few MB. Dask's nanny writes the variable into
+      so each run's arrays are mapped and page-faulted afresh: about 4 % more CPU per run,
+      CHANGELOG.md). A sweep's worker holds a few MB. Dask's nanny writes the variable into
       this process's environment when it spawns a worker, so a value equal to Dask's own is
       also left out of the environment the workers are spawned with (and put back after);
       any other value, in the environment or in the Dask config, is the user's and is kept.
