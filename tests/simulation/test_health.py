@@ -49,3 +49,18 @@ def test_reference_faster_than_the_valve():
     with pytest.warns(HealthWarning, match=r"reference velocity v_d faster than the valve"):
         r = simulate(tr, "servo", "ard", duration=1.5)
     assert r.metrics["ref_too_fast_ticks"] == int(np.sum(np.abs(r.v_ref) > vmax)) > 0
+
+
+def test_sensor_units_come_from_the_declarations():
+    from ehservo.fields import field_unit
+    from ehservo.plant import BenchParams
+    from ehservo.plant.sensors import SENSOR_CHANNELS
+    from ehservo.simulation.result import SimulationResult, signal_unit
+
+    assert {k: signal_unit(k) for k in SENSOR_CHANNELS} == {
+        "y": field_unit(SimulationResult, "y"), "p1": field_unit(SimulationResult, "p1"),
+        "p2": field_unit(SimulationResult, "p2"), "pP": field_unit(BenchParams, "pP"),
+        "pT": field_unit(BenchParams, "pT")}
+    assert signal_unit("j_d") == field_unit(SimulationResult, "jerk_ref") == "m/s^3"
+    with pytest.raises(KeyError, match="no_such"):
+        signal_unit("no_such")

@@ -37,6 +37,7 @@ from ..checks import MAX_SUBSTEPS, check_integer
 from ..io.atomic import atomic_file
 from ..plant import BenchParams
 from ..plant.integrate import DEFAULT_SUBSTEPS
+from ..simulation.result import signal_unit
 from ._build import find_compiler
 from ._common import banner
 from ._diff_base import INPUT_MAX
@@ -57,12 +58,10 @@ __all__ = ["FmuResult", "export_fmu", "FMI_VERSIONS"]
 
 FMI_VERSIONS = (2, 3)
 
-#: units of the law's inputs (LAW_INPUTS order)
-_LAW_UNITS = {"y_d": "m", "v_d": "m/s", "a_d": "m/s^2", "j_d": "m/s^3", "y": "m",
-              "v_hat": "m/s", "a_hat": "m/s^2", "p1": "Pa", "p2": "Pa", "pP": "Pa", "pT": "Pa"}
 #: the order the FMU lists a law's inputs in (the issue's names)
 _LAW_FMU_ORDER = ("y_d", "v_d", "a_d", "j_d", "y", "p1", "p2", "pP", "pT", "v_hat", "a_hat")
-_DIFF_OUT = (("y_hat", "m"), ("v_hat", "m/s"), ("a_hat", "m/s^2"))
+#: a differentiator's outputs (units from SimulationResult's declaration)
+_DIFF_OUT = ("y_hat", "v_hat", "a_hat")
 
 
 @dataclass(frozen=True)
@@ -144,11 +143,11 @@ def _param_vars(mod, prefix, member):
 def _diff_spec(mod, dt, with_outputs=True):
     st, n = mod.stem, min(mod.n_out, 3)
     vars_ = _param_vars(mod, mod.name, "dp")
-    io = [FmuVar("y", "real", "input", "m->in_y", 0.0, "m", "measured position")]
+    io = [FmuVar("y", "real", "input", "m->in_y", 0.0, signal_unit("y"), "measured position")]
     if with_outputs:
-        io += [FmuVar(nm, "real", "output", f"m->out[{i}]", None, un,
+        io += [FmuVar(nm, "real", "output", f"m->out[{i}]", None, signal_unit(nm),
                       f"estimate of the {['position', 'velocity', 'acceleration'][i]}")
-               for i, (nm, un) in enumerate(_DIFF_OUT[:n])]
+               for i, nm in enumerate(_DIFF_OUT[:n])]
     members = (f"    {st}_params dp;\n    {st}_state ds;\n    double in_y;\n"
                f"    double out[{max(mod.n_out, 3)}];")
     step_dt = _dt_of(mod)
@@ -179,7 +178,7 @@ def _law_spec(mod, v_hat, a_hat):
     st = mod.stem
     vars_ = _param_vars(mod, mod.name, "lp")
     names = [n for n in _LAW_FMU_ORDER if not (n in ("v_hat", "a_hat") and v_hat)]
-    io = [FmuVar(n, "real", "input", f"m->in_{n}", 0.0, _LAW_UNITS[n]) for n in names]
+    io = [FmuVar(n, "real", "input", f"m->in_{n}", 0.0, signal_unit(n)) for n in names]
     args = ", ".join(
         {"v_hat": v_hat or "m->in_v_hat", "a_hat": a_hat or "m->in_a_hat"}.get(n, f"m->in_{n}")
         for n in LAW_INPUTS)
@@ -207,11 +206,10 @@ def _plant_spec(plant: BenchParams, y0: float, n_sub: int, meta):
               FmuVar("plant.n_sub", "int", "parameter", "m->n_sub", int(n_sub), "",
                      "minimum RK4 sub-steps per communication step")]
     io = [FmuVar("u", "real", "input", "m->in_u", 0.0, "", "valve input, normalised")]
-    outs = [("y", "m", "position"), ("v", "m/s", "velocity"), ("a", "m/s^2", "acceleration"),
-            ("p1", "Pa", "chamber-1 pressure, absolute"),
-            ("p2", "Pa", "chamber-2 pressure, absolute")]
-    io += [FmuVar(n, "real", "output", f"m->out[{i}]", None, u, d, "continuous")
-           for i, (n, u, d) in enumerate(outs)]
+    outs = [("y", "position"), ("v", "velocity"), ("a", "acceleration"),
+            ("p1", "chamber-1 pressure, absolute"), ("p2", "chamber-2 pressure, absolute")]
+    io += [FmuVar(n, "real", "output", f"m->out[{i}]", None, signal_unit(n), d, "continuous")
+           for i, (n, d) in enumerate(outs)]
     members = ("    ehservo_plant_params pp;\n    ehservo_plant_state ps;\n    double y0;\n"
                "    int n_sub;\n    double in_u;\n    double out[5];")
     init = ("    if (ehservo_plant_init(&m->ps, &m->pp, m->y0, m->n_sub) != 0) {\n"

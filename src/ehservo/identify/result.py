@@ -7,13 +7,13 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from ..fields import settings_fields
 from ..plant import BenchParams
 
 __all__ = ["UNITS", "FitResult"]
 
-#: unit of each fittable parameter
-UNITS = {"R": "m^3 s^-1 Pa^-1/2", "null_bias": "-", "K_c0": "m^3 s^-1 Pa^-1", "beta": "Pa",
-         "F_C": "N", "F_S": "N", "b": "N s/m"}
+#: unit of each BenchParams field (the fittable ones among them), read from its declaration
+UNITS = {i.name: i.unit for i in settings_fields(BenchParams)}
 
 
 @dataclass

@@ -16,7 +16,6 @@ from ..checks import (
     check_integer,
     check_state_vector,
 )
-from ..control import get_controller
 from ..plant import N_STATES, BenchParams, SensorParams, Sensors, rest_state
 from ..plant.integrate import DEFAULT_SUBSTEPS
 from . import controllers as _ctrl
@@ -84,14 +83,6 @@ def _check_reference(trajectory, ref, plant, dt):
     if isinstance(freq, int | float) and freq >= 0.5 / dt:
         raise ValueError(f"trajectory frequency {freq:g} Hz is not below the Nyquist frequency "
                          f"{0.5 / dt:g} Hz of the loop (dt = {dt:g} s)")
-
-
-def _with_dt(controller, options, dt):
-    """The controller options with the loop's ``dt`` for a law that takes one."""
-    opts = dict(options or {})
-    if isinstance(controller, str) and "dt" in get_controller(controller).options:
-        opts.setdefault("dt", dt)
-    return opts
 
 
 def simulate(trajectory, controller="backstepping", differentiator="ard", *, duration=None,
@@ -195,8 +186,7 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
         raise TypeError("plant_params must be a BenchParams")
     if sensor_params is not None and not isinstance(sensor_params, SensorParams):
         raise TypeError("sensor_params must be a SensorParams")
-    ctrl = _ctrl.make(controller, plant, model_params, _with_dt(controller, controller_options,
-                                                                dt))
+    ctrl = _ctrl.make(controller, plant, model_params, controller_options, dt=dt)
     if getattr(ctrl.law, "dt", dt) != dt:
         raise ValueError(f"controller dt = {ctrl.law.dt} s differs from the loop's dt = {dt} s")
     diff, dkind = _ctrl.loop_differentiator(differentiator, dt, differentiator_options)

@@ -93,8 +93,9 @@ class LoopController:
         return d
 
 
-def make(controller, plant: BenchParams, model_params, options) -> LoopController:
-    """The loop's controller.
+def make(controller, plant: BenchParams, model_params, options, *,
+         dt: float | None = None) -> LoopController:
+    """The loop's controller (what :func:`ehservo.simulate` builds).
 
     Parameters
     ----------
@@ -108,6 +109,9 @@ def make(controller, plant: BenchParams, model_params, options) -> LoopControlle
         plant.
     options : dict or None
         Keyword options of the registered builder (gains, mode, ...).
+    dt : float, optional
+        The loop's control period [s]: the default ``dt`` option of a law given by name that
+        takes one (an explicit ``options["dt"]`` wins).
 
     Returns
     -------
@@ -121,6 +125,8 @@ def make(controller, plant: BenchParams, model_params, options) -> LoopControlle
     if isinstance(controller, str):
         info = get_controller(controller)
         loop_code(info)  # refused before it is designed
+        if dt is not None and "dt" in info.options:
+            opts.setdefault("dt", dt)
         return LoopController(info, build_controller(info.name, model=model, **opts), model)
     own = getattr(controller, "model", None)
     if isinstance(own, BenchParams):

@@ -21,6 +21,7 @@ import warnings
 import numpy as np
 
 from ..plant.sensors import SN
+from .result import signal_unit
 
 __all__ = ["HEALTH_METRIC_NAMES", "HealthWarning", "health_metrics"]
 
@@ -31,10 +32,10 @@ HEALTH_METRIC_NAMES = (
     "sensor_clipped_ticks",  # ticks with at least one sensor reading clipped to its range [-]
 )
 
-#: the sensors' names and units in the messages, by noise column (SN)
-_SENSOR_NAMES = {"y": ("position y", "m"), "p1": ("chamber pressure p1", "Pa"),
-                 "p2": ("chamber pressure p2", "Pa"), "pP": ("supply pressure pP", "Pa"),
-                 "pT": ("tank pressure pT", "Pa")}
+#: the sensors' names in the messages, by noise column (SN)
+_SENSOR_NAMES = {"y": "position y", "p1": "chamber pressure p1", "p2": "chamber pressure p2",
+                 "pP": "supply pressure pP", "pT": "tank pressure pT"}
+
 
 
 class HealthWarning(UserWarning):
@@ -73,7 +74,8 @@ def _reference_findings(t, ref, plant):
 def _sensor_findings(t, true_values, noise, adc, n):
     msgs = []
     any_clip = np.zeros(n, dtype=bool)
-    for key, (name, unit) in _SENSOR_NAMES.items():
+    for key, name in _SENSOR_NAMES.items():
+        unit = signal_unit(key)
         i = int(getattr(SN, key))
         x = true_values[i][:n] + noise[:n, i]
         lo, hi = adc[i]

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..fields import document_fields, quantity
 
-__all__ = ["REC_COLUMNS", "SERIES_UNITS", "SimulationResult"]
+__all__ = ["REC_COLUMNS", "SERIES_UNITS", "SimulationResult", "signal_unit"]
 
 
 #: SI unit -> (factor, unit shown) of the plots' axes (lengths in mm)
@@ -191,3 +191,37 @@ REC_COLUMNS = tuple(f.name for f in dataclasses.fields(SimulationResult)
                     if f.metadata.get("recorded"))
 if set(SimulationResult._SERIES) != set(SERIES_UNITS):  # pragma: no cover - a declaration bug
     raise ImportError("SimulationResult._SERIES must list every series once")
+
+
+#: a law input's name -> the series of :class:`SimulationResult` it is (the references)
+_SIGNAL_SERIES = {"y_d": "y_ref", "v_d": "v_ref", "a_d": "a_ref", "j_d": "jerk_ref"}
+
+
+def signal_unit(name: str) -> str:
+    """SI unit of a signal of the loop, read from the declaration that holds it.
+
+    Parameters
+    ----------
+    name : str
+        A series of :class:`SimulationResult` (``"y"``, ``"p1"``, ``"v_hat"``), a law input
+        (``"y_d"``, ``"j_d"``: the reference series) or a bench quantity declared by
+        :class:`ehservo.plant.BenchParams` (``"pP"``, ``"pT"``).
+
+    Returns
+    -------
+    str
+        The declared unit (``"m"``, ``"Pa"``).
+
+    Raises
+    ------
+    KeyError
+        When no declaration holds ``name``.
+    """
+    from ..fields import field_unit
+    from ..plant.params import BenchParams
+
+    unit = (field_unit(SimulationResult, _SIGNAL_SERIES.get(name, name))
+            or field_unit(BenchParams, name))
+    if unit is None:
+        raise KeyError(f"no declared unit for signal {name!r}")
+    return unit

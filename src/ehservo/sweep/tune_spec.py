@@ -138,13 +138,14 @@ class TuneSpec:
         """The searched gains' values in the controller the spec builds without them (the
         law's defaults, given the fixed options), or None when they cannot be read."""
         from ..simulation import controllers
+        from .validate import _DT
 
         name = self.base.combos[0]["controller"]
         opts = self.base._options_for("controller", name)
         if any(isinstance(v, dict) for v in opts.values()):
             return None  # drawn options: no single default controller
         try:
-            law = controllers.make(name, self.base.nominal_plant(), None, opts).law
+            law = controllers.make(name, self.base.nominal_plant(), None, opts, dt=_DT).law
         except (ValueError, TypeError):
             return None
         vals = {k: getattr(law, k, None) for k in self.bounds}

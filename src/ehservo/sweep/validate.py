@@ -408,10 +408,10 @@ def _check_names(spec, table, name):
             if k:
                 o[k] = c
             try:
-                if table == "controller":
-                    controllers.make(name, BenchParams(), None, o)
-                else:  # the builder simulate() uses for the loop
-                    controllers.loop_differentiator(name, 1e-3, o)
+                if table == "controller":  # the builders simulate() uses for the loop
+                    controllers.make(name, BenchParams(), None, o, dt=_DT)
+                else:
+                    controllers.loop_differentiator(name, _DT, o)
             except (ValueError, TypeError) as exc:
                 what = f"[{table}] {k} = {c!r}" if k else f"[sweep] {table} = {name!r}"
                 raise SpecError(f"{spec.source}: {what}: {exc}") from None
