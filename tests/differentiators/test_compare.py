@@ -206,3 +206,30 @@ def test_judge_without_lags():
         assert part[key] is None and full[key] is not None
     for key in ("v_noise", "a_noise", "residual"):
         assert part[key] == full[key]
+
+
+def test_compare_takes_objects_labelled_by_registry_name():
+    from ehservo.differentiators import ARD, build_differentiator
+
+    _, x = smooth(2000)
+    lev = build_differentiator("levant", dt=DT, order=3, L=2e4)
+    c = compare(x, DT, ["ard", ARD(DT), lev, ARD(DT)])
+    assert [r.name for r in c.runs] == ["ard", "ard-2", "levant", "ard-3"]
+    assert c.config["methods"] == ["ard", "ard-2", "levant", "ard-3"]
+    # an object runs as it is: the same estimates as the method by name with its settings
+    assert np.array_equal(c["ard-2"].z, c["ard"].z)
+    assert c["ard-2"].metrics == c["ard"].metrics
+    # at most the order asked for (levant was built at order 3)
+    assert c["levant"].order == 2 and c["levant"].z.shape == (2000, 3)
+    assert np.array_equal(c["levant"].z, lev.run(x)[:, :3])
+    assert "object" in c["levant"].note
+
+
+def test_compare_refuses_an_object_of_another_period():
+    from ehservo.differentiators import ARD
+
+    _, x = smooth()
+    with pytest.raises(ValueError, match=r"methods\[1\].*dt = 0.002 s"):
+        compare(x, DT, ["central", ARD(2e-3)])
+    with pytest.raises(ValueError, match="none of the methods"):
+        compare(x, DT, [ARD(DT)], options={"q": 1.0})

@@ -205,6 +205,10 @@ class AutoKalman(Differentiator):
         Fields of :class:`AutoKalmanParams` to change.
     """
 
+    #: the attributes, after ``dt`` and the params fields, that set the exported C code (its
+    #: banner lists them, :func:`ehservo.export.generate_c`)
+    EXPORT_FIELDS = ("filters", "members")
+
     order = 2
     _step_kernel = staticmethod(auto_step)
     _run_kernel = staticmethod(auto_run)
@@ -338,6 +342,11 @@ class AutoKalman(Differentiator):
         b = int(st[S_BEST])
         n, i = (4, b) if b < self.m4 else (5, b - self.m4)
         return n, float(self.rhos[n][i] / self.dt ** (2 * n - 1))
+
+    @property
+    def filters(self) -> list:
+        """``[m4, m5]``: the number of filters of the bank of model order 4 and of order 5."""
+        return [self.m4, self.m5]
 
     @property
     def bank_size(self) -> int:

@@ -14,14 +14,13 @@ Example
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..checks import check_dt, check_integer
 from ._base import check_signal
-from .api import build_differentiator
 from .judges import (
     DEFAULT_REF_WINDOW,
     estimate_L,
@@ -29,7 +28,16 @@ from .judges import (
     reference_description,
     savgol_reference,
 )
-from .registry import get_method, method_names
+from .registry import method_names
+from .runs import (
+    MethodRun,
+    MethodUnavailable,
+    _labelled,
+    _route_options,
+    _run_object,
+    build_for_signal,
+    run_method,
+)
 
 __all__ = [
     "Comparison",
@@ -40,44 +48,6 @@ __all__ = [
     "compare",
     "run_method",
 ]
-
-
-class MethodUnavailable(ValueError):
-    """A method cannot run on this signal with the options at hand (the message says why)."""
-
-
-@dataclass(frozen=True)
-class MethodRun:
-    """One method's estimates of a signal.
-
-    Attributes
-    ----------
-    name : str
-        The method's registry name.
-    order : int
-        Highest derivative estimated (may be below the order asked for, see ``note``).
-    options : dict
-        The options the method was built with (including an estimated ``L``).
-    z : numpy.ndarray, shape (N, order + 1)
-        Column j is the estimate of f^(j) [U/s^j].
-    note : str
-        How it was built: ``"L=... (estimated)"``, ``"order 1 only"``, ``"L not used"``.
-    metrics : dict or None
-        The judges of :func:`ehservo.differentiators.judges.judge` against the reference
-        (None without a reference).
-    """
-
-    name: str
-    order: int
-    options: dict
-    z: np.ndarray
-    note: str = ""
-    metrics: dict | None = None
-
-    def __post_init__(self):
-        z = np.asarray(self.z)
-        if z.ndim != 2 or z.shape[1] < 1:
-            raise ValueError(f"MethodRun.z must have shape (N, order + 1), got {z.shape}")
 
 
 @dataclass(frozen=True)
@@ -222,162 +192,7 @@ class Comparison:
                               ax=ax)
 
 
-def build_for_signal(
-    method: str,
-    dt: float,
-    order: int,
-    *,
-    L: float | None = None,
-    L_estimate: Callable[[int], float] | None = None,
-    opts: dict | None = None,
-    allow_lower_order: bool = False,
-):
-    """Construct a registered method for one signal (through
-    :func:`~ehservo.differentiators.build_differentiator`), supplying ``L`` when it needs one.
-
-    The options tried, in turn: with a user ``L``: ``{**opts, L}`` then ``opts`` (for methods
-    without L); without: for methods that need L (``MethodInfo.needs_L``) the estimated
-    ``L`` first, otherwise ``opts`` first, then the estimate. With ``allow_lower_order``
-    lower orders are tried too (e.g. super-twisting is order 1 only).
-
-    Parameters
-    ----------
-    method : str
-        Registered name or alias.
-    dt : float
-        Sampling period [s].
-    order : int
-        Highest derivative wanted.
-    L : float, optional
-        A bound on |f^(order+1)| [U/s^(order+1)] given by the user.
-    L_estimate : callable, optional
-        ``L_estimate(order) -> L`` when ``L`` is not given (raises ValueError if it cannot).
-    opts : dict, optional
-        Other options of the method.
-    allow_lower_order : bool
-        Try lower orders when ``order`` is not possible.
-
-    Returns
-    -------
-    tuple
-        The Differentiator, the order used (int), the options used (dict) and the origin of
-        L (``"given"``, ``"estimated"`` or ``""``).
-
-    Raises
-    ------
-    MethodUnavailable
-        When no combination works; the message collects the reasons.
-    """
-    opts = dict(opts or {})
-    try:
-        info = get_method(method)
-    except (TypeError, ValueError) as exc:
-        raise MethodUnavailable(str(exc)) from None
-    orders = [order] + (list(range(order - 1, 0, -1)) if allow_lower_order else [])
-    reasons: list[str] = []
-    takes_L = info.needs_L or "L" in info.options  # never an L the class has no use for
-    for o in orders:
-        if not takes_L:
-            plan = [("", None)]
-        elif L is not None:
-            plan = [("given", L), ("", None)]
-        elif info.needs_L:
-            plan = [("estimated", None), ("", None)]
-        else:
-            plan = [("", None), ("estimated", None)]
-        for origin, value in plan:
-            kw = dict(opts)
-            if origin == "estimated":
-                if L_estimate is None:
-                    continue
-                try:
-                    value = L_estimate(o)
-                except ValueError as exc:
-                    reasons.append(str(exc))
-                    continue
-            if origin:
-                kw["L"] = value
-            try:
-                return build_differentiator(info.name, dt=dt, order=o, **kw), o, kw, origin
-            except (TypeError, ValueError) as exc:
-                reasons.append(str(exc))
-    uniq = list(dict.fromkeys(reasons))
-    raise MethodUnavailable(f"method {info.name!r} cannot run: " + "; ".join(uniq))
-
-
-def run_method(method: str, x: np.ndarray, dt: float, order: int, **kwargs) -> MethodRun:
-    """Build a method (see :func:`build_for_signal`) and run it on ``x``.
-
-    Parameters
-    ----------
-    method : str
-        Registered name or alias.
-    x : numpy.ndarray, shape (N,)
-        The signal [U].
-    dt : float
-        Sampling period [s].
-    order : int
-        Highest derivative wanted.
-    **kwargs
-        The keyword arguments of :func:`build_for_signal` (``L``, ``L_estimate``,
-        ``opts``, ``allow_lower_order``).
-
-    Returns
-    -------
-    MethodRun
-        The estimates (without metrics).
-
-    Raises
-    ------
-    MethodUnavailable
-        If it cannot be built, ``x`` is shorter than the method's ``min_samples``, or its
-        estimates diverge (overflow) on this signal.
-    """
-    d, o, kw, origin = build_for_signal(method, dt, order, **kwargs)
-    name = get_method(method).name
-    need = int(getattr(d, "min_samples", 1))
-    if x.shape[0] < need:
-        raise MethodUnavailable(
-            f"method {name!r} needs at least {need} samples; the signal has {x.shape[0]}"
-        )
-    note = []
-    if "L" in kw:
-        note.append(f"L={kw['L']:.3g} ({origin})")
-    if o != order:
-        note.append(f"order {o} only")
-    if kwargs.get("L") is not None and "L" not in kw:
-        note.append("L not used")
-    try:
-        z = d.run(x)
-    except ArithmeticError as exc:  # DivergedError: the estimates overflowed
-        raise MethodUnavailable(f"method {name!r} diverged: {exc}") from None
-    return MethodRun(name, o, kw, z, ", ".join(note))
-
-
-def _route_options(names: list[str], options: dict | None) -> dict[str, dict]:
-    """Per method, the options of ``options`` its class takes (``registry`` ``options``).
-
-    Raises
-    ------
-    TypeError
-        if ``options`` is not a dict.
-    ValueError
-        for an option that none of the methods takes (naming it and the methods).
-    """
-    if options is None:
-        options = {}
-    if not isinstance(options, dict):
-        raise TypeError(f"options must be a dict, got {type(options).__name__} {options!r}")
-    infos = {name: get_method(name) for name in names}
-    unused = [k for k in options if not any(k in i.options for i in infos.values())]
-    if unused:
-        raise ValueError(f"option(s) {', '.join(map(repr, unused))} taken by none of the "
-                         f"methods {', '.join(names)}")
-    return {name: {k: v for k, v in options.items() if k in i.options}
-            for name, i in infos.items()}
-
-
-def compare(x, dt, methods: Sequence[str] | None = None, *, order: int = 2,
+def compare(x, dt, methods: Sequence | None = None, *, order: int = 2,
             L: float | None = None, options: dict | None = None,
             ref_window: int = DEFAULT_REF_WINDOW, allow_lower_order: bool = True,
             unit: str | None = None, t=None) -> Comparison:
@@ -396,8 +211,12 @@ def compare(x, dt, methods: Sequence[str] | None = None, *, order: int = 2,
         The signal [U], N >= ``ref_window``.
     dt : float
         Sampling period [s].
-    methods : sequence of str, optional
-        Registered names or aliases; default every registered method.
+    methods : sequence of str or Differentiator, optional
+        Registered names or aliases, resolved once, or differentiator objects of registered
+        classes (run as they are: their own ``dt``, which must be the signal's, order and
+        options; ``options``, ``L`` and ``allow_lower_order`` are for the names); default
+        every registered method. A run is labelled by its registry name, ``-2``, ``-3``...
+        added to a repeated one (``["ard", ARD(dt)]`` gives ``"ard"`` and ``"ard-2"``).
     order : int
         Highest derivative wanted (a method that cannot reach it runs at a lower order when
         ``allow_lower_order``).
@@ -442,27 +261,29 @@ def compare(x, dt, methods: Sequence[str] | None = None, *, order: int = 2,
         if t.dtype.kind not in "iuf" or t.shape != (n,) or not np.all(np.isfinite(t)):
             raise ValueError(f"t must be {n} finite sample times [s] (one per sample of x), "
                              f"got {t.dtype} of shape {t.shape}")
-    names = method_names() if methods is None else [get_method(m).name for m in methods]
+    entries = _labelled(method_names() if methods is None else methods, dt)
+    names = list(dict.fromkeys(spec for _, spec in entries if isinstance(spec, str)))
     taken = _route_options(names, options)
     ref = savgol_reference(x, dt, ref_window)
     max_lag = max(1, min(n // 4, 500))
     kw = dict(L=L, L_estimate=lambda o: estimate_L(ref, o),
               allow_lower_order=allow_lower_order)
     runs, skipped = [], []
-    for name in names:
+    for label, spec in entries:
         try:
-            r = run_method(name, x, dt, order, opts=taken[name], **kw)
+            r = (run_method(spec, x, dt, order, opts=taken[spec], **kw)
+                 if isinstance(spec, str) else _run_object(spec, label, x, order))
         except MethodUnavailable as exc:
-            skipped.append(SkippedMethod(name, str(exc)))
+            skipped.append(SkippedMethod(label, str(exc)))
             continue
-        runs.append(MethodRun(r.name, r.order, r.options, r.z, r.note,
+        runs.append(MethodRun(label, r.order, r.options, r.z, r.note,
                               judge(r.z, x, dt, ref, ref_window, max_lag)))
     if not runs:
         raise ValueError("no method could run: " + "; ".join(s.reason for s in skipped))
     return Comparison(x=x, dt=dt, runs=tuple(runs), skipped=tuple(skipped), reference=ref,
                       ref_window=ref_window, max_lag=max_lag, unit=unit,
                       t=None if t is None else np.asarray(t, dtype=float),
-                      config={"methods": names, "order": order, "L": L,
+                      config={"methods": [label for label, _ in entries], "order": order, "L": L,
                               "options": dict(options or {}), "ref_window": ref_window,
                               "allow_lower_order": bool(allow_lower_order)})
 

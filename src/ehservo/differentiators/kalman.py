@@ -135,6 +135,10 @@ class Kalman(Differentiator):
         Number of model states n, 2 to 6 (default: 4, or order + 1 if larger).
     """
 
+    #: the attributes, after ``dt`` and ``order``, that set the exported C code (its banner
+    #: lists them, :func:`ehservo.export.generate_c`)
+    EXPORT_FIELDS = ("n_states", "q", "r", "rho", "n_diffuse")
+
     def __init__(self, dt: float, order: int = 2, *, q: float, r: float,
                  model_order: int | None = None):
         if isinstance(order, bool) or not isinstance(order, int | np.integer) or order < 1:

@@ -10,23 +10,17 @@ from __future__ import annotations
 
 import difflib
 import shlex
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, fields, is_dataclass, replace
 from pathlib import Path
 
 from ..checks import check_dt
 from ..control import build_controller, controller_of, design_params
 from ..control.registry import controllers, get_controller
 from ..differentiators import (
-    ARD,
-    CentralDifference,
     Differentiator,
-    Levant,
-    SuperTwisting,
     build_differentiator,
     method_of,
 )
-from ..differentiators.auto import AutoKalman
-from ..differentiators.kalman import Kalman
 from ..differentiators.registry import get_method, methods
 from ..plant import BenchParams
 from ..registry import OptionError
@@ -179,29 +173,33 @@ def _build_law(controller, options):
         raise OptionError(f"{exc} and the design model's BenchParams fields") from None
 
 
+def _listed(v):
+    return list(v) if isinstance(v, tuple) else v
+
+
 def _describe(obj) -> dict:
-    """Every value that went into the generated code, by name (for the banner)."""
-    if isinstance(obj, ARD):
-        return {"dt": obj.dt, **{k: (list(v) if isinstance(v, tuple) else v)
-                                 for k, v in asdict(obj.params).items()}}
-    if isinstance(obj, SuperTwisting):
-        return {"dt": obj.dt, "L": obj.L, "lambda_": obj.lambda_, "alpha": obj.alpha}
-    if isinstance(obj, Levant):
-        return {"dt": obj.dt, "order": obj.order, "L": obj.L, "gains": list(obj.gains)}
-    if isinstance(obj, CentralDifference):
-        return {"dt": obj.dt, "order": obj.order}
-    if isinstance(obj, AutoKalman):
-        return {"dt": obj.dt, **{k: (list(v) if isinstance(v, tuple) else v)
-                                 for k, v in asdict(obj.params).items()},
-                "filters": [obj.m4, obj.m5],
-                "members": None if obj.members is None else list(obj.members)}
-    if isinstance(obj, Kalman):
-        return {"dt": obj.dt, "order": obj.order, "n_states": obj.n_states, "q": obj.q,
-                "r": obj.r, "rho": obj.rho, "n_diffuse": obj.n_diffuse}
-    d = {k: v for k, v in asdict(obj).items() if k != "model"}
-    model = getattr(obj, "model", None)
-    if model is not None:
-        d["model"] = asdict(model)
+    """Every value that went into the generated code, by name (for the banner).
+
+    A law: its fields, the design model's last. A differentiator: ``dt``, ``order`` (a method
+    whose class takes one, :attr:`MethodInfo.takes_order`), the fields of its settings
+    dataclass ``params`` if it has one, then the attributes its class lists in
+    ``EXPORT_FIELDS`` (default: the registry entry's options, without a ``params``).
+    """
+    if not isinstance(obj, Differentiator):
+        d = {k: v for k, v in asdict(obj).items() if k != "model"}
+        model = getattr(obj, "model", None)
+        if model is not None:
+            d["model"] = asdict(model)
+        return d
+    info = method_of(obj)
+    d = {"dt": obj.dt}
+    if info.takes_order:
+        d["order"] = obj.order
+    params = getattr(obj, "params", None)
+    if is_dataclass(params):
+        d.update({k: _listed(v) for k, v in asdict(params).items()})
+    names = getattr(obj, "EXPORT_FIELDS", () if is_dataclass(params) else info.options)
+    d.update({k: _listed(getattr(obj, k)) for k in names})
     return d
 
 
