@@ -11,15 +11,15 @@ from ._common import (
     CModule,
     banner,
     initialiser,
-    main_source,
     precision_prelude,
     struct_fields,
 )
+from ._main_c import main_source
 
 __all__ = ["INPUT_MAX", "assemble"]
 
 #: exported name -> the largest |sample| its Python class accepts (in double; see
-#: ``_common.input_bound`` for float): the generated filter refuses more, as Python does
+#: ``_main_c.input_bound`` for float): the generated filter refuses more, as Python does
 INPUT_MAX = {"ard": X_MAX, "auto": X_MAX}
 
 

@@ -29,11 +29,11 @@ from ._common import (
     banner,
     field_comment,
     initialiser,
-    main_source,
     precision_prelude,
     setting,
     struct_fields,
 )
+from ._main_c import main_source
 
 #: the emitters of the registry entries (``ControllerInfo.c_emitter``: ``emitter(law,
 #: precision, meta) -> CModule``); adaptive_robust is in _law_arc

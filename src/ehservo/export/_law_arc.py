@@ -17,7 +17,6 @@ from ._common import (
     banner,
     field_comment,
     initialiser,
-    main_source,
     precision_prelude,
     setting,
     struct_fields,
@@ -32,6 +31,7 @@ from ._law import (
     _model_fields,
     _unused_note,
 )
+from ._main_c import main_source
 
 __all__ = ["adaptive_robust_module"]
 
