@@ -21,11 +21,9 @@ from ._common import (
     setting,
     struct_fields,
 )
-from ._law import (
-    _BS_HELPERS,
-    _DC_HELPER,
+from ._law import _BS_HELPERS, _DC_HELPER, DC_ERRORS
+from ._law_common import (
     _INPUT_DOC,
-    DC_ERRORS,
     LAW_INPUTS,
     _model_checks,
     _model_fields,
