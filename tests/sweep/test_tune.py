@@ -156,3 +156,20 @@ def test_a_searched_gain_fixed_in_the_law_table_is_refused_however_the_table_is_
         TuneSpec(d)
     d["controller"] = {written: {"c2": 400.0}}  # another option there is kept
     assert TuneSpec(d).fixed_options() == {"c2": 400.0}
+
+
+def test_default_gains_are_those_of_the_law_simulate_builds():
+    """The first trial's gains: the law the loop builder (simulate's) makes from the spec's
+    fixed options, at the sweep's control period."""
+    from ehservo.simulation.controllers import make
+
+    d = copy.deepcopy(DOC)
+    d["controller"] = {"c3": 150.0}
+    ts = TuneSpec(d)
+    law = make("backstepping", ts.base.nominal_plant(), None, {"c3": 150.0}, dt=1e-3).law
+    assert ts.default_gains() == {"c1": law.c1, "c2": law.c2}
+    d = copy.deepcopy(DOC)
+    d["sweep"]["controller"] = "adaptive_robust"
+    d["tune"] = {"trials": 4, "runs": 2, "gamma_R": [100.0, 1e4]}
+    law = make("adaptive_robust", TuneSpec(d).base.nominal_plant(), None, {}, dt=1e-3).law
+    assert TuneSpec(d).default_gains() == {"gamma_R": law.gamma_R}

@@ -41,9 +41,8 @@ from ..plant import BenchParams, friction_dry_slope, linearize, rest_state
 __all__ = ["SENSITIVITY_INPUTS", "error_sensitivity", "estimate_errors", "law_gains",
            "loop_safe_members", "predict_error"]
 
-#: input names of the sensitivity system and their units
+#: input names of the sensitivity system: the noise on v_hat [m/s], a_hat [m/s^2], y [m]
 SENSITIVITY_INPUTS = ("n_v", "n_a", "n_y")
-_UNITS = {"n_v": "m/s", "n_a": "m/s^2", "n_y": "m", "e": "m"}
 _STEPS = {"y": 1e-7, "v": 1e-6, "a": 1e-4, "p1": 10.0, "p2": 10.0}
 
 
