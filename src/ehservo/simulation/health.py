@@ -37,7 +37,6 @@ _SENSOR_NAMES = {"y": "position y", "p1": "chamber pressure p1", "p2": "chamber 
                  "pP": "supply pressure pP", "pT": "tank pressure pT"}
 
 
-
 class HealthWarning(UserWarning):
     """A run asked for something the bench cannot do, or a sensor clipped."""
 
