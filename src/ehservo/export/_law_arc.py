@@ -17,21 +17,19 @@ from ._common import (
     banner,
     field_comment,
     initialiser,
-    main_source,
     precision_prelude,
     setting,
     struct_fields,
 )
-from ._law import (
-    _BS_HELPERS,
-    _DC_HELPER,
+from ._law import _BS_HELPERS, _DC_HELPER, DC_ERRORS
+from ._law_common import (
     _INPUT_DOC,
-    DC_ERRORS,
     LAW_INPUTS,
     _model_checks,
     _model_fields,
     _unused_note,
 )
+from ._main_c import main_source
 
 __all__ = ["adaptive_robust_module"]
 
