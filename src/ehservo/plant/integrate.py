@@ -65,7 +65,7 @@ from .params import (
 )
 
 __all__ = ["DEFAULT_SUBSTEPS", "FLUSH_BELOW", "MAX_STABLE_SUBSTEPS", "advance", "advance_from",
-           "integrate"]
+           "advance_from_constants", "integrate", "substep_constants"]
 
 #: minimum RK4 sub-steps per 1 ms tick (raised per tick by :func:`stable_substeps`)
 DEFAULT_SUBSTEPS = 4
@@ -86,6 +86,71 @@ MAX_STABLE_SUBSTEPS = 200
 
 
 @njit(cache=True, error_model="numpy")
+def substep_constants(dt, p):
+    """The parameter-only terms of :func:`stable_substeps` and :func:`tick_substeps`, once.
+
+    A run computes them once from its parameter array and tick (the closed loop, before its
+    first tick) and passes them to :func:`tick_substeps_from` at every tick; each term is
+    computed with the same operations in the same order as before, so the sub-step counts
+    (and every result) are bit-identical to computing them per tick.
+
+    Parameters
+    ----------
+    dt : float
+        Tick [s].
+    p : numpy.ndarray
+        Shape (N_PARAMS,) float64 parameter array (``BenchParams.to_array()``).
+
+    Returns
+    -------
+    tuple of float
+        ``(S [m^2], half [m], v0 [m^3], v2_0 [m^3], a2 [m^2], vmin_floor [m^3], beta [Pa],
+        k_p [m^3/(s Pa)], c_h [m^3/s^2], omega_v [1/s], half_stop [m],
+        lam_stop [1/s], n_f [-], zone [m/s], dv_min [m/s])``: the piston area, half the
+        stroke, chamber 1's and chamber 2's mid-stroke volumes, chamber 2's area, the volume
+        floor, the bulk modulus, the orifice's pressure-slope factor, ``beta S^2 / M``, the
+        spool's bandwidth, ``half - 1e-3``, the end stop's rate, the friction's sub-step
+        count ``lam_f dt / 2.7``, and the friction zone's half-width and velocity change of
+        :func:`tick_substeps`.
+    """
+    S = p[I_S]
+    M = p[I_M]
+    beta = p[I_BETA]
+    half = 0.5 * p[I_L]
+    v0 = p[I_VD] + S * half
+    vmin_floor = 0.1 * p[I_VD]
+    a2 = S * p[I_AR]  # single rod: chamber 2's area (docs/single-rod.md)
+    v2_0 = p[I_VD] + a2 * half
+    k_p = p[I_NV] * p[I_R] / np.sqrt(p[I_PREG]) + p[I_CLEAK] + 2.0 * p[I_NV] * p[I_KC0]
+    fc = p[I_FC]
+    fs = p[I_FS]
+    lam_f = (max(fc, fs) / p[I_VTANH] + abs(fs - fc) / p[I_VS] + p[I_B]) / M
+    c_h = beta * S * S / M
+    lam_stop = p[I_CSTOP] / M + np.sqrt(p[I_KSTOP] / M)
+    vt = p[I_VTANH]
+    return (S, half, v0, v2_0, a2, vmin_floor, beta, k_p, c_h, p[I_WV], half - 1e-3,
+            lam_stop, lam_f * dt / _RK4_FRICTION_LIMIT, p[I_VS] + 3.0 * vt, max(p[I_VS], vt))
+
+
+@njit(cache=True, error_model="numpy")
+def stable_substeps_from(y, v, dt, c):
+    """:func:`stable_substeps` given :func:`substep_constants` ``c`` of the same ``dt``."""
+    S, half, v0, v2_0, a2, vmin_floor, beta, k_p, c_h, wv, half_stop, lam_stop, n_f = c[:13]
+    yb = abs(y) + abs(v) * dt
+    v_small = max(min(v0 - S * yb, v2_0 - a2 * yb), vmin_floor)
+    v_big = v0 + S * yb
+    lam_p = beta / v_small * k_p
+    lam_h = np.sqrt(c_h * (1.0 / v_small + 1.0 / v_big))
+    lam = max(lam_p, max(lam_h, wv))
+    if yb > half_stop:
+        lam = max(lam, lam_stop)
+    n = max(lam * dt / _RK4_REAL_LIMIT, n_f)
+    if not n < MAX_STABLE_SUBSTEPS:  # also NaN
+        return MAX_STABLE_SUBSTEPS
+    return max(int(np.ceil(n)), 1)
+
+
+@njit(cache=True, error_model="numpy")
 def stable_substeps(y, v, dt, p):
     """Smallest number of RK4 sub-steps over ``dt`` [s] that is stable from state ``(y, v)``.
 
@@ -97,7 +162,8 @@ def stable_substeps(y, v, dt, p):
     1/V2))``; the spool ``omega_v``; the end stop ``c_stop / M + sqrt(k_stop / M)`` once
     within 1 mm of it. The largest, times ``dt``, over 2.5 (RK4's real-axis limit is
     2.785; 2.7 for the friction's slope, :data:`_RK4_FRICTION_LIMIT`), rounded up, at most
-    :data:`MAX_STABLE_SUBSTEPS`.
+    :data:`MAX_STABLE_SUBSTEPS`. The parameter-only terms are :func:`substep_constants`
+    (a loop computes them once and calls :func:`stable_substeps_from`).
 
     Parameters
     ----------
@@ -115,29 +181,19 @@ def stable_substeps(y, v, dt, p):
     int
         The number of sub-steps, >= 1.
     """
-    S = p[I_S]
-    M = p[I_M]
-    beta = p[I_BETA]
-    half = 0.5 * p[I_L]
-    yb = abs(y) + abs(v) * dt
-    v0 = p[I_VD] + S * half
-    vmin_floor = 0.1 * p[I_VD]
-    a2 = S * p[I_AR]  # single rod: chamber 2's area (docs/single-rod.md)
-    v_small = max(min(v0 - S * yb, p[I_VD] + a2 * half - a2 * yb), vmin_floor)
-    v_big = v0 + S * yb
-    lam_p = beta / v_small * (p[I_NV] * p[I_R] / np.sqrt(p[I_PREG]) + p[I_CLEAK]
-                              + 2.0 * p[I_NV] * p[I_KC0])
-    fc = p[I_FC]
-    fs = p[I_FS]
-    lam_f = (max(fc, fs) / p[I_VTANH] + abs(fs - fc) / p[I_VS] + p[I_B]) / M
-    lam_h = np.sqrt(beta * S * S / M * (1.0 / v_small + 1.0 / v_big))
-    lam = max(lam_p, max(lam_h, p[I_WV]))
-    if yb > half - 1e-3:
-        lam = max(lam, p[I_CSTOP] / M + np.sqrt(p[I_KSTOP] / M))
-    n = max(lam * dt / _RK4_REAL_LIMIT, lam_f * dt / _RK4_FRICTION_LIMIT)
-    if not n < MAX_STABLE_SUBSTEPS:  # also NaN
-        return MAX_STABLE_SUBSTEPS
-    return max(int(np.ceil(n)), 1)
+    return stable_substeps_from(y, v, dt, substep_constants(dt, p))
+
+
+@njit(cache=True, error_model="numpy")
+def tick_substeps_from(y, v, a, dt, n_sub, c):
+    """:func:`tick_substeps` given :func:`substep_constants` ``c`` of the same ``dt``."""
+    n = max(n_sub, stable_substeps_from(y, v, dt, c))
+    zone = c[13]
+    dv = a * dt
+    v1 = v + dv
+    if min(v, v1) < zone and max(v, v1) > -zone and abs(dv) > c[14]:
+        n = min(2 * n, max(n, MAX_STABLE_SUBSTEPS))
+    return n
 
 
 @njit(cache=True, error_model="numpy")
@@ -174,14 +230,7 @@ def tick_substeps(y, v, a, dt, n_sub, p):
     int
         The tick's number of sub-steps, >= 1.
     """
-    n = max(n_sub, stable_substeps(y, v, dt, p))
-    vt = p[I_VTANH]
-    zone = p[I_VS] + 3.0 * vt
-    dv = a * dt
-    v1 = v + dv
-    if min(v, v1) < zone and max(v, v1) > -zone and abs(dv) > max(p[I_VS], vt):
-        n = min(2 * n, max(n, MAX_STABLE_SUBSTEPS))
-    return n
+    return tick_substeps_from(y, v, a, dt, n_sub, substep_constants(dt, p))
 
 
 @njit(cache=True, error_model="numpy")
@@ -255,7 +304,48 @@ def advance_from(x, u, dt, n_sub, p, f0, f1, f2, f3, f4):
     numpy.ndarray
         ``x``, the same array.
     """
-    n_sub = tick_substeps(x[0], x[1], f1, dt, n_sub, p)
+    return advance_from_constants(x, u, dt, n_sub, p, substep_constants(dt, p), f0, f1, f2,
+                                  f3, f4)
+
+
+@njit(cache=True, error_model="numpy")
+def advance_from_constants(x, u, dt, n_sub, p, c, f0, f1, f2, f3, f4):
+    """:func:`advance_from` given ``c = substep_constants(dt, p)``, computed once per run.
+
+    Bit-identical to :func:`advance_from` (the same sub-step counts and arithmetic); the
+    closed loop computes ``c`` before its first tick instead of at each tick.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Shape (6,) float64 state (SI), overwritten with the state at ``t + dt``.
+    u : float
+        Valve input held over the interval (normalised).
+    dt : float
+        Interval [s], the ``dt`` that ``c`` was computed with.
+    n_sub : int
+        Minimum number of RK4 sub-steps (raised by :func:`tick_substeps_from`).
+    p : numpy.ndarray
+        Shape (N_PARAMS,) float64 parameter array.
+    c : tuple of float
+        :func:`substep_constants` of ``(dt, p)``.
+    f0 : float
+        dy/dt at ``x`` [m/s].
+    f1 : float
+        dv/dt at ``x`` [m/s^2].
+    f2 : float
+        dp1/dt at ``x`` [Pa/s].
+    f3 : float
+        dp2/dt at ``x`` [Pa/s].
+    f4 : float
+        dxs/dt at ``x`` [1/s].
+
+    Returns
+    -------
+    numpy.ndarray
+        ``x``, the same array.
+    """
+    n_sub = tick_substeps_from(x[0], x[1], f1, dt, n_sub, c)
     h = dt / n_sub
     h2 = 0.5 * h
     h6 = h / 6.0

@@ -12,7 +12,8 @@ At each tick t_k = k dt (1 kHz on the bench):
    held while the plant is integrated to t_(k+1) (RK4 sub-steps,
    :func:`ehservo.plant.advance`; the loop hands the derivatives it
    evaluated for the true acceleration to :func:`ehservo.plant.integrate.advance_from` as the
-   first RK4 stage).
+   first RK4 stage, with the sub-step bound's parameter-only terms computed once,
+   :func:`~ehservo.plant.integrate.advance_from_constants`).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from ..control.integral import integral_u
 from ..control.registry import CONTROLLER_ORDER, ControllerInfo, controller_names, get_controller
 from ..differentiators.registry import METHOD_ORDER, get_method, method_names
 from ..plant.hydraulics import spool_play
-from ..plant.integrate import advance_from
+from ..plant.integrate import advance_from_constants, substep_constants
 from ..plant.model import X, rhs_scalar
 from ..plant.params import I_PP, I_PT
 from ..plant.sensors import SN
@@ -275,6 +276,7 @@ def closed_loop(ref, x0, p, n_sub, dt, pm, ctrl_kind, ctrl_gains, diff_kind, dif
     pT_true = p[I_PT]
     levels = 2.0**adc_bits  # ADC codes (once, not per reading)
     n_est = est.shape[1]
+    sub_c = substep_constants(dt, p)  # the sub-step bound's parameter-only terms, once
     for k in range(n):
         y, v, p1, p2 = x[X.y], x[X.v], x[X.p1], x[X.p2]
         # the true acceleration a = dv/dt (rhs_scalar returns dx/dt in STATE_NAMES order);
@@ -311,7 +313,7 @@ def closed_loop(ref, x0, p, n_sub, dt, pm, ctrl_kind, ctrl_gains, diff_kind, dif
         rec[k, R.u] = u_apply
         # 4. zero-order hold over the tick
         w_play = spool_play(u_apply, w_play, p)  # identity for the ideal valve
-        advance_from(x, w_play, dt, n_sub, p, f_y, a, f_p1, f_p2, f_xs)
+        advance_from_constants(x, w_play, dt, n_sub, p, sub_c, f_y, a, f_p1, f_p2, f_xs)
         u_prev = uk
         if not (np.isfinite(x[X.y]) and np.isfinite(x[X.v]) and np.isfinite(x[X.p1])
                 and np.isfinite(x[X.p2])):
