@@ -44,6 +44,7 @@ every consumer calls. Underneath, ``info.build(dt, order, **options)`` calls
 
 from __future__ import annotations
 
+import functools
 import inspect
 from dataclasses import dataclass
 
@@ -109,7 +110,7 @@ class MethodInfo(Entry):
     @property
     def takes_order(self) -> bool:
         """True when ``cls`` accepts an ``order`` argument."""
-        return "order" in inspect.signature(self.cls).parameters
+        return _takes_order(self.cls)
 
     def check_order(self, order) -> int:
         """Return ``order`` as int after checking the method can estimate it.
@@ -159,6 +160,13 @@ class MethodInfo(Entry):
 
 
 #: the registry of differentiation methods (a :class:`ehservo.registry.Registry`)
+@functools.lru_cache(maxsize=256)
+def _takes_order(cls) -> bool:
+    """Whether ``cls``'s signature has ``order``, once per class (``inspect.signature`` of a
+    class costs about 60 us, and ``simulate`` builds its differentiator at every call)."""
+    return "order" in inspect.signature(cls).parameters
+
+
 METHODS: Registry[MethodInfo] = Registry("differentiation method", METHOD_ORDER)
 
 

@@ -88,15 +88,15 @@ def loop_code(info) -> int:
     """
     if isinstance(info, ControllerInfo):
         table, what, kernel, where = LOOP_CTRL_KERNELS, "controller", "law kernel", "control_u"
-        none = (f"controller {info.name!r} has no compiled law kernel for the closed loop; "
-                f"choose from {controller_names(loop=True)}")
     else:
         table, what, kernel, where = LOOP_DIFF_KERNELS, "differentiator", "step kernel", \
             "diff_step"
-        none = (f"differentiator {info.name!r} has no compiled closed-loop kernel; choose "
-                f"from {method_names(loop=True)} or 'exact'")
-    if info.loop_kind is None:
-        raise ValueError(none)
+    if info.loop_kind is None:  # the message (which lists the registry) only when raised
+        if isinstance(info, ControllerInfo):
+            raise ValueError(f"controller {info.name!r} has no compiled law kernel for the "
+                             f"closed loop; choose from {controller_names(loop=True)}")
+        raise ValueError(f"differentiator {info.name!r} has no compiled closed-loop kernel; "
+                         f"choose from {method_names(loop=True)} or 'exact'")
     for i, k in enumerate(table):
         if k is info.loop_kind:
             return i

@@ -86,6 +86,39 @@ def _check_reference(trajectory, ref, plant, dt):
                          f"{0.5 / dt:g} Hz of the loop (dt = {dt:g} s)")
 
 
+_DEFAULTS: dict = {}
+
+
+def _default_plant() -> BenchParams:
+    """The paper's bench, ``BenchParams()``, made (and validated) once: it is frozen."""
+    p = _DEFAULTS.get("plant")
+    if p is None:
+        p = _DEFAULTS["plant"] = BenchParams()
+    return p
+
+
+def _default_sensors() -> SensorParams:
+    """The paper's sensors, ``SensorParams()``, made once (frozen)."""
+    sp = _DEFAULTS.get("sensors")
+    if sp is None:
+        sp = _DEFAULTS["sensors"] = SensorParams()
+    return sp
+
+
+def _reference(parts, n):
+    """The reference samples ``trajectory.evaluate(t)`` as a float64 (n, 4) array, column-major
+    (each series contiguous, as the result and the metrics read it) when the trajectory
+    returns four arrays of shape (n,); anything else as ``numpy.column_stack`` makes it, also
+    column-major (one compiled specialisation of the loop; the caller checks the shape)."""
+    if (isinstance(parts, tuple | list) and len(parts) == 4
+            and all(isinstance(q, np.ndarray) and q.shape == (n,) for q in parts)):
+        out = np.empty((4, n))
+        for i, q in enumerate(parts):
+            out[i] = q  # the same conversion to float64 as numpy.asarray(q, float64)
+        return out.T
+    return np.asfortranarray(np.column_stack(parts), dtype=np.float64)
+
+
 def _with_dt(controller, options, dt):
     """The controller options with the loop's ``dt`` for a law that takes one."""
     opts = dict(options or {})
@@ -190,7 +223,7 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
         check_integer("seed", seed, minimum=0)
     check_finite("metrics_from", metrics_from, minimum=0.0)
     static_settle = check_finite("static_settle", static_settle, minimum=0.0)
-    plant = BenchParams() if plant_params is None else plant_params
+    plant = _default_plant() if plant_params is None else plant_params
     if not isinstance(plant, BenchParams):
         raise TypeError("plant_params must be a BenchParams")
     if sensor_params is not None and not isinstance(sensor_params, SensorParams):
@@ -220,7 +253,7 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
                          "of one call (about a minute of compiled loop, which runs to its end "
                          "even after Ctrl-C); lower n_sub or split the run")
     t = np.arange(n) * dt
-    ref = np.ascontiguousarray(np.column_stack(trajectory.evaluate(t)), dtype=np.float64)
+    ref = _reference(trajectory.evaluate(t), n)
     if ref.shape != (n, 4) or not np.all(np.isfinite(ref)):
         raise ValueError("trajectory.evaluate(t) must return 4 finite arrays (y, v, a, jerk)")
     _check_reference(trajectory, ref, plant, dt)
@@ -231,15 +264,18 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
         diff, auto_note = loop_safe_auto(diff, ctrl.law, plant, ref[:, 0])
     x_init = (rest_state(plant, float(ref[0, 0])) if x0 is None
               else check_state_vector("x0", x0, N_STATES))
-    sensors = Sensors(plant, seed, sensor_params or SensorParams())
+    sensors = Sensors(plant, seed, sensor_params or _default_sensors())
     noise = np.ascontiguousarray(sensors.noise_block(n))
-    # the kernel writes every row of the ticks it completes; the rest is set to NaN after it
-    rec = np.empty((n, len(REC_COLUMNS)))
+    adc = sensors.adc_array()
+    # the kernel writes every row of the ticks it completes; the rest is set to NaN after it.
+    # Column-major (n, 12): each recorded series is a contiguous column, which the metrics,
+    # the checks and the result's arrays read without a copy or a strided pass
+    rec = np.empty((len(REC_COLUMNS), n)).T
     est = np.empty((n, len(ctrl.estimate_names())))
     run = closed_loop if n * n_sub > INTERRUPTIBLE_ABOVE else _closed_loop_kernel
     completed = run(ref, x_init, plant.to_array(), n_sub, dt, ctrl.model_array(),
                             ctrl.code, ctrl.gains_array(), dkind, diff.kernel_params(),
-                            np.asarray(diff.initial_state()), noise, sensors.adc_array(),
+                            np.asarray(diff.initial_state()), noise, adc,
                             float(sensors.sp.adc_bits), bool(delay), rec,
                             ctrl.initial_state(), ctrl.integral_array(), est)
     rec[completed:] = np.nan
@@ -253,7 +289,7 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     fault, fault_reason = estimator_fault(t, cols["v_hat"], cols["a_hat"], plant,
                                           completed=completed)
     metrics.update(fault)  # the keys in METRIC_NAMES' order: the faults, then the health counts
-    metrics.update(health_metrics(t, ref, cols, noise, sensors.adc_array(), plant, completed))
+    metrics.update(health_metrics(t, ref, cols, noise, adc, plant, completed))
     config = {
         "controller": ctrl.describe(), "controller_repr": repr(ctrl.law),
         "differentiator": "exact (oracle)" if dkind == DIFF_EXACT else repr(diff), "dt_s": dt,

@@ -5,7 +5,7 @@ branch numbers of :func:`ehservo.simulation._kernels.loop_code`)."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields, is_dataclass
 
 import numpy as np
 
@@ -83,7 +83,7 @@ class LoopController:
         """The law's name and its scalar settings (for the run's configuration)."""
         d = {"law": self.kind}
         try:
-            d.update({k: v for k, v in asdict(self.law).items() if not hasattr(v, "shape")
+            d.update({k: v for k, v in _asdict(self.law).items() if not hasattr(v, "shape")
                       and not isinstance(v, BenchParams)})
         except TypeError:  # pragma: no cover - not a dataclass
             d["repr"] = repr(self.law)
@@ -91,6 +91,44 @@ class LoopController:
             d.pop("k_i", None)
             d.pop("u_i_max", None)
         return d
+
+
+_PLAIN = (bool, int, float, str, type(None))
+#: the last design models, by the identity of the plant object (which the entry keeps alive,
+#: so the id is not reused): simulate() with the same BenchParams object designs it once
+_DESIGNS: dict[int, tuple] = {}
+
+
+def _design_params(plant: BenchParams) -> BenchParams:
+    """:func:`ehservo.control.design_params` of ``plant``, once per plant object (both are
+    frozen; about 70 us of validation saved per run on the same bench)."""
+    hit = _DESIGNS.get(id(plant))
+    if hit is not None and hit[0] is plant:
+        return hit[1]
+    model = design_params(plant)
+    if len(_DESIGNS) >= 16:
+        _DESIGNS.clear()
+    _DESIGNS[id(plant)] = (plant, model)
+    return model
+
+
+def _asdict(obj) -> dict:
+    """``dataclasses.asdict(obj)`` without its deep copies where they change nothing: a field
+    holding an immutable scalar (bool, int, float, str, None) or a dataclass of such is read
+    as it is (asdict would copy it to an equal value); any other field falls back to asdict.
+    The same dict, in a tenth of the time (simulate describes its law at every call)."""
+    if not is_dataclass(obj) or isinstance(obj, type):
+        return asdict(obj)  # raises TypeError as asdict does
+    out = {}
+    for f in fields(obj):
+        v = getattr(obj, f.name)
+        if type(v) in _PLAIN:
+            out[f.name] = v
+        elif is_dataclass(v) and not isinstance(v, type):
+            out[f.name] = _asdict(v)
+        else:
+            return asdict(obj)
+    return out
 
 
 def make(controller, plant: BenchParams, model_params, options) -> LoopController:
@@ -114,7 +152,7 @@ def make(controller, plant: BenchParams, model_params, options) -> LoopControlle
     LoopController
         The law, its registry entry and its model.
     """
-    model = design_params(plant) if model_params is None else model_params
+    model = _design_params(plant) if model_params is None else model_params
     if not isinstance(model, BenchParams):
         raise TypeError("model_params must be a BenchParams")
     opts = dict(options or {})

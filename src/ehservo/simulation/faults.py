@@ -122,6 +122,10 @@ def estimator_fault(t, v_hat, a_hat, plant, *, completed=None, margin=ESTIMATOR_
     (v_ext, v_ret), (a_pos, a_neg) = estimator_bounds_by_direction(plant)
     vh, ah = np.asarray(v_hat[:n]), np.asarray(a_hat[:n])
     with np.errstate(invalid="ignore"):  # NaN counts as beyond
+        if n and (vh.max() <= margin * v_ext and vh.min() >= -margin * v_ret
+                  and ah.max() <= margin * a_pos and ah.min() >= -margin * a_neg):
+            # every estimate inside (a NaN makes a comparison False: the exact test below)
+            return {"estimator_fault": False, "estimator_fault_at_s": None}, None
         bad_v = ~((vh <= margin * v_ext) & (vh >= -margin * v_ret))
         bad_a = ~((ah <= margin * a_pos) & (ah >= -margin * a_neg))
     kv = int(np.argmax(bad_v)) if bad_v.any() else n

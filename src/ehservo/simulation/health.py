@@ -75,9 +75,12 @@ def _sensor_findings(t, true_values, noise, adc, n):
     any_clip = np.zeros(n, dtype=bool)
     for key, (name, unit) in _SENSOR_NAMES.items():
         i = int(getattr(SN, key))
-        x = true_values[i][:n] + noise[:n, i]
+        tv = true_values[i]
+        x = (tv[:n] if np.ndim(tv) else tv) + noise[:n, i]
         lo, hi = adc[i]
         with np.errstate(invalid="ignore"):
+            if x.size and x.min() >= lo and x.max() <= hi:  # all inside (a NaN: not here)
+                continue
             clip = (x < lo) | (x > hi)
         if clip.any():
             any_clip |= clip
@@ -116,11 +119,10 @@ def health_metrics(t, ref, rec_cols, noise, adc, plant, completed, *, warn=True)
     """
     n = int(completed)
     msgs, counts = _reference_findings(t, ref, plant)
-    full = np.ones(t.size)
-    true_values = [None] * 5  # in the order of the noise columns
+    true_values = [None] * 5  # in the order of the noise columns (pP, pT: constant)
     true_values[SN.y], true_values[SN.p1], true_values[SN.p2] = (rec_cols["y"], rec_cols["p1"],
                                                                  rec_cols["p2"])
-    true_values[SN.pP], true_values[SN.pT] = plant.pP * full, plant.pT * full
+    true_values[SN.pP], true_values[SN.pT] = plant.pP, plant.pT
     m2, c2 = _sensor_findings(t, true_values, noise, adc, n)
     counts.update(c2)
     if warn:

@@ -30,15 +30,18 @@ METRIC_NAMES = tuple(n for n, _ in _METRICS)
 METRIC_UNITS = dict(_METRICS)
 
 
-def _rms(x):
-    """RMS without overflow for huge finite values (scaled by max |x|); None if empty."""
+def _rms(x, max_abs=None):
+    """RMS without overflow for huge finite values (scaled by max |x|); None if empty.
+    ``max_abs``: max |x| if the caller has it (the same value, not computed again)."""
     x = np.asarray(x, dtype=float)
     if x.size == 0:
         return None
-    m = float(np.max(np.abs(x)))
+    m = float(np.max(np.abs(x))) if max_abs is None else float(max_abs)
     if m == 0.0:
         return 0.0
-    return float(m * np.sqrt(np.mean(np.square(x / m))))
+    q = x / m
+    np.square(q, out=q)  # in place: the same values as np.square(x / m)
+    return float(m * np.sqrt(np.mean(q)))
 
 
 def compute_metrics(t, y, y_ref, u, v, a, v_hat, a_hat, *, stroke, t_from=0.0,
@@ -91,11 +94,21 @@ def compute_metrics(t, y, y_ref, u, v, a, v_hat, a_hat, *, stroke, t_from=0.0,
     n = t.size if completed is None else int(completed)
     yy, uu, vh, ah = y[:n], u[:n], v_hat[:n], a_hat[:n]
     e_all = yy - y_ref[:n]
-    with np.errstate(invalid="ignore"):
-        bad = ~(np.isfinite(yy) & np.isfinite(uu) & np.isfinite(vh) & np.isfinite(ah))
-        bad |= np.abs(e_all) > stroke
-        bad |= np.abs(yy) >= 0.5 * stroke
-    first = int(np.argmax(bad)) if bad.any() else (n if n < t.size else None)
+    ae_all = np.abs(e_all)
+    whole = None  # max |e| over every tick, when all are finite (_max_abs_error_whole)
+    with np.errstate(invalid="ignore", over="ignore"):
+        # a run without a bad tick, the usual case, in five reductions: each max compares
+        # False with a NaN, each sum is finite only if every term is (an overflow to inf
+        # of finite terms only takes the exact test below)
+        if n and (ae_all.max() <= stroke and np.abs(yy).max() < 0.5 * stroke
+                  and np.isfinite(np.sum(uu) + np.sum(vh) + np.sum(ah))):
+            first = n if n < t.size else None
+            whole = float(ae_all.max())
+        else:
+            bad = ~(np.isfinite(yy) & np.isfinite(uu) & np.isfinite(vh) & np.isfinite(ah))
+            bad |= ae_all > stroke
+            bad |= np.abs(yy) >= 0.5 * stroke
+            first = int(np.argmax(bad)) if bad.any() else (n if n < t.size else None)
     diverged = first is not None
     end = first if diverged else n
     w = np.zeros(t.size, dtype=bool)
@@ -103,26 +116,27 @@ def compute_metrics(t, y, y_ref, u, v, a, v_hat, a_hat, *, stroke, t_from=0.0,
     idx = np.flatnonzero(w)
     if idx.size and idx[-1] - idx[0] + 1 == idx.size:  # one block (sorted t): views, no copies
         w = slice(int(idx[0]), int(idx[-1]) + 1)
-        e = e_all[w]
+        e, ae = e_all[w], ae_all[w]
     else:
-        e = e_all[w[:n]]
+        e, ae = e_all[w[:n]], ae_all[w[:n]]
     uw = u[w]
     static = None
     if hold_mask is not None:
         hm = np.asarray(hold_mask, dtype=bool).copy()
         hm[end:] = False
         if hm.any():
-            static = float(np.mean(np.abs(e_all[hm[:n]])))
+            static = float(np.mean(ae_all[hm[:n]]))
     if uw.size > 1:
         tw = t[w]
         duration = float(tw[-1] - tw[0])
         tv = float(np.sum(np.abs(np.diff(uw))) / duration)
     else:
         tv = None
+    max_ae = float(np.max(ae)) if e.size else None
     out = {
-        "mean_abs_error_m": float(np.mean(np.abs(e))) if e.size else None,
-        "max_abs_error_m": float(np.max(np.abs(e))) if e.size else None,
-        "rms_error_m": _rms(e),
+        "mean_abs_error_m": float(np.mean(ae)) if e.size else None,
+        "max_abs_error_m": max_ae,
+        "rms_error_m": _rms(e, max_ae),
         "static_error_m": static,
         "u_rms": _rms(uw),
         "u_total_variation_per_s": tv,
@@ -130,7 +144,8 @@ def compute_metrics(t, y, y_ref, u, v, a, v_hat, a_hat, *, stroke, t_from=0.0,
         "acc_rms_error": _rms(a_hat[w] - a[w]),
         "diverged": bool(diverged),
         "diverged_at_s": float(t[first]) if diverged else None,
-        "max_abs_error_whole_m": _max_abs_error_whole(e_all, yy),
+        "max_abs_error_whole_m": (whole if whole is not None
+                                  else _max_abs_error_whole(e_all, yy)),
     }
     return out
 
