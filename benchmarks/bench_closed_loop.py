@@ -4,7 +4,8 @@ Usage: python benchmarks/bench_closed_loop.py [--ivp-seconds 1.0] [--repeat 9] [
 
 Prints the first-call time (compilation or numba's cache), the best of ``--repeat`` runs of
 ``simulate()`` for 10 s of the quintic-after-hold trajectory with backstepping and the ARD,
-the real-time factor, the same with at least 6 plant sub-steps per tick (the default before
+the real-time factor, the compiled loop's share of those runs (timed inside the same calls)
+and the Python around it, the same with at least 6 plant sub-steps per tick (the default before
 issue 21; interleaved, so both see the same load), and the ratio against the same loop
 written in Python around ``scipy.integrate.solve_ivp`` restarted at each 1 ms tick (same
 sensors, same ARD, same control law; run for ``--ivp-seconds`` and scaled to 10 s). Last,
@@ -41,21 +42,43 @@ def main(argv=None):
     simulate(traj, "backstepping", "ard", duration=0.01, metrics_from=0.0)
     first = time.perf_counter() - t0
     # interleaved with the same run at 6 sub-steps per tick (the default minimum before
-    # issue 21), so that both see the same machine load
-    times, times6 = [], []
-    for _ in range(args.repeat):
+    # issue 21), so that both see the same machine load; the compiled loop's own time is
+    # taken inside the same calls (a timing wrapper around the kernel simulate() calls)
+    import ehservo.simulation.api as sim_api
+
+    kernel = sim_api._closed_loop_kernel
+    k_times = []
+
+    def timed_kernel(*a):
         t0 = time.perf_counter()
-        res = simulate(traj, "backstepping", "ard", duration=10.0)
-        times.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        simulate(traj, "backstepping", "ard", duration=10.0, n_sub=6)
-        times6.append(time.perf_counter() - t0)
+        out = kernel(*a)
+        k_times.append(time.perf_counter() - t0)
+        return out
+
+    times, times6, loop_times = [], [], []
+    sim_api._closed_loop_kernel = timed_kernel
+    try:
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            res = simulate(traj, "backstepping", "ard", duration=10.0)
+            times.append(time.perf_counter() - t0)
+            loop_times.append(k_times[-1])
+            t0 = time.perf_counter()
+            simulate(traj, "backstepping", "ard", duration=10.0, n_sub=6)
+            times6.append(time.perf_counter() - t0)
+    finally:
+        sim_api._closed_loop_kernel = kernel
     best, best6 = min(times), min(times6)
+    around = np.array(times) - np.array(loop_times)
     print(f"first call (compile or cache load): {first:.2f} s")
     print(f"10 s closed loop (numba, at least {res.config['n_sub']} RK4 sub-steps per tick): "
           f"best {best * 1e3:.1f} ms, median {np.median(times) * 1e3:.1f} ms of "
           f"{args.repeat} -> {10.0 / best:.0f}x real time "
           f"(mean |e| {res.metrics['mean_abs_error_m'] * 1e6:.1f} um)")
+    print(f"  of which the compiled loop: best {min(loop_times) * 1e3:.2f} ms; the Python "
+          f"around it (checks, building the law and the differentiator, reference, noise, "
+          f"metrics, result): median {np.median(around) * 1e3:.2f} ms, best "
+          f"{around.min() * 1e3:.2f} ms per run")
     print(f"the same with at least 6 sub-steps (the previous default): best "
           f"{best6 * 1e3:.1f} ms -> {10.0 / best6:.0f}x real time; the default is "
           f"{best6 / best:.2f}x faster")

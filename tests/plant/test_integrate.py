@@ -100,6 +100,41 @@ def test_stability_bound_rises_near_the_stops():
     assert lam * 1e-3 / edge < 2.785
 
 
+def _stable_substeps_per_tick(y, v, dt, q):
+    """stable_substeps as it was before substep_constants: every term from the parameters
+    at each call, in Python floats (the same IEEE operations in the same order)."""
+    import math
+
+    S, M, beta, half = q.S, q.M, q.beta, 0.5 * q.l
+    yb = abs(y) + abs(v) * dt
+    v0 = q.V_D + S * half
+    a2 = S * q.area_ratio
+    v_small = max(min(v0 - S * yb, q.V_D + a2 * half - a2 * yb), 0.1 * q.V_D)
+    v_big = v0 + S * yb
+    lam_p = beta / v_small * (q.n_valves * q.R / math.sqrt(q.p_reg) + q.C_leak
+                              + 2.0 * q.n_valves * q.K_c0)
+    lam_f = (max(q.F_C, q.F_S) / q.v_tanh + abs(q.F_S - q.F_C) / q.v_s + q.b) / M
+    lam_h = math.sqrt(beta * S * S / M * (1.0 / v_small + 1.0 / v_big))
+    lam = max(lam_p, max(lam_h, q.omega_v))
+    if yb > half - 1e-3:
+        lam = max(lam, q.c_stop / M + math.sqrt(q.k_stop / M))
+    n = max(lam * dt / 2.5, lam_f * dt / 2.7)
+    return MAX_STABLE_SUBSTEPS if not n < MAX_STABLE_SUBSTEPS else max(math.ceil(n), 1)
+
+
+@pytest.mark.parametrize("q", [BenchParams(), BenchParams(area_ratio=0.6, K_c0=1e-12,
+                                                          C_leak=1e-13, M=2.0)],
+                         ids=["paper", "single-rod-leaky"])
+def test_hoisted_constants_give_the_per_tick_bound(q):
+    # substep_constants (once per run) changes no sub-step count: over states from mid-
+    # stroke to the stops and speeds up to 1 m/s, the same counts as the per-tick formula
+    rng = np.random.default_rng(3)
+    arr = q.to_array()
+    for y, v in zip(rng.uniform(-0.166, 0.166, 400), rng.normal(0.0, 0.3, 400), strict=True):
+        for dt in (1e-3, 2e-4):
+            assert stable_substeps(y, v, dt, arr) == _stable_substeps_per_tick(y, v, dt, q)
+
+
 def test_stability_bound_is_capped_for_absurd_parameters():
     arr = BenchParams(M=1e-9).to_array()  # would ask for ~2e10 sub-steps per tick
     assert stable_substeps(0.0, 0.0, 1e-3, arr) == MAX_STABLE_SUBSTEPS
