@@ -154,7 +154,8 @@ def main(argv=None):
         t_threads = time.perf_counter() - t0
     print(f"{len(seeds)} runs in {n_threads} threads: {t_threads:.2f} s against {t_serial:.2f} s "
           f"in one -> {t_serial / t_threads:.2f}x (the loop is compiled with nogil; the Python "
-          f"around it, ~15 % of a run, holds the GIL)")
+          f"around it, {np.median(around) / np.median(times):.0%} of a run above, holds the "
+          "GIL)")
 
 
 if __name__ == "__main__":
