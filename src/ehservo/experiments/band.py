@@ -111,7 +111,7 @@ def start_bands(quick: bool = False, seed: int = 0, runs: int | None = None, wor
     calling thread), or threads of this process with ``threads=True`` (``ehservo paper``:
     measured faster there, its other work keeping the cores busy).
     """
-    from ..sweep._local import ThreadClient, local_client, start_rows
+    from ..sweep import ThreadClient, local_client, start_rows
 
     specs = band_specs(quick, seed, runs)
     client = ThreadClient(workers) if threads else local_client(workers)
