@@ -121,21 +121,22 @@ def test_tune_outputs_carry_the_units_the_law_declares(tmp_path):
                     assert line.endswith(f"  # [{u}]") if u else "#" not in line, line
 
 
-def test_tuned_toml_names_a_declared_unit_beside_its_value(tmp_path, monkeypatch):
-    """The comment and the unit table, with c1 declared in 1/s and c2 declaring nothing
-    (what ehservo.fields.field_unit answers once the law's fields carry their units)."""
-    import ehservo.fields
+def test_tuned_toml_names_a_declared_unit_beside_its_value(tmp_path):
+    """The comment and the unit table carry each gain's unit as Backstepping declares it
+    (ehservo.fields.field_unit): c1 searched, c2 fixed."""
+    from ehservo.control.backstepping import Backstepping
+    from ehservo.fields import field_unit
 
-    monkeypatch.setattr(ehservo.fields, "field_unit",
-                        lambda cls, name: "1/s" if name == "c1" else None)
+    u1, u2 = field_unit(Backstepping, "c1"), field_unit(Backstepping, "c2")
+    assert u1 == u2 == "1/s"
     d = copy.deepcopy(QUICK)
     d["tune"]["c1"] = [40.0, 60.0]  # near the default 50 1/s: a trial beats it or ties
     try:
         res = tune(d, out=tmp_path)
     except NoImprovement as exc:
         res = exc.result
-    assert _units_written(tmp_path)["c1"] == "1/s"
-    assert res["trials"].attrs["units"] == {"c1": "1/s", "cost_m": "m", "bad_fraction": "-"}
+    assert _units_written(tmp_path)["c1"] == u1
+    assert res["trials"].attrs["units"] == {"c1": u1, "cost_m": "m", "bad_fraction": "-"}
     from ehservo.sweep.tune import write_outputs
 
     res = {**res, "improved": True}  # tuned.toml's text, whatever the trials gave
@@ -143,7 +144,7 @@ def test_tuned_toml_names_a_declared_unit_beside_its_value(tmp_path, monkeypatch
     text = (tmp_path / "w" / "tuned.toml").read_text()
     c1 = next(line for line in text.splitlines() if line.startswith("c1 = "))
     c2 = next(line for line in text.splitlines() if line.startswith("c2 = "))
-    assert c1 == f"c1 = {res['gains']['c1']!r}  # [1/s]" and c2 == "c2 = 500.0"
+    assert c1 == f"c1 = {res['gains']['c1']!r}  # [{u1}]" and c2 == f"c2 = 500.0  # [{u2}]"
     assert tomllib.loads(text)["controller"] == {"c1": res["gains"]["c1"], "c2": 500.0}
 
 
