@@ -177,14 +177,21 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.25, burn_in=0.0, max_nfev=40,
             if c_ < best[0]:
                 best = (c_, th, s_)
         theta0, s0 = best[1], best[2]
-    else:
-        s0 = sh1.fit_states(theta0, s0, iters=2)[0]
+    # each window's states from two starts (Shooting.fit_states_multi: windows near v = 0
+    # have local minima in their initial velocity that the joint step cannot leave)
+    s0 = sh1.fit_states_multi(theta0, s0)[0]
     z, r, Jt, Js = sh1.solve(theta0, s0, lo, hi, max_nfev)
     if sh1 is not sh:
         theta1 = z[:sh.nt]
-        s0 = sh.fit_states(theta1, np.zeros((sh.nw, 4)), iters=2)[0]
+        s0 = sh.fit_states_multi(theta1, np.zeros((sh.nw, 4)))[0]
         z, r, Jt, Js = sh.solve(theta1, s0, lo, hi, max_nfev)
         sh.nfev += sh1.nfev
+    # the states again at the fitted parameters; if a window found a better minimum, the
+    # joint solve once more from there
+    theta = z[:sh.nt]
+    s2, c2 = sh.fit_states_multi(theta, z[sh.nt:].reshape(sh.nw, 4))
+    if c2 < float(r @ r) - 1.0:
+        z, r, Jt, Js = sh.solve(theta, s2, lo, hi, max_nfev)
     theta, s_fit = z[:sh.nt], z[sh.nt:].reshape(sh.nw, 4)
     sd = np.sqrt(np.maximum(np.diag(sh.covariance(Jt, Js, r)), 0.0))
     est = {k: float(theta[i] * SCALES[k]) for i, k in enumerate(fit)}

@@ -118,10 +118,35 @@ class Shooting:
         return np.where(np.isfinite(r), r, 1e3)
 
     # ---- solvers -------------------------------------------------------------------------
-    def fit_states(self, theta, s, iters=3):
-        """Gauss-Newton on the initial states alone (``theta`` fixed), each window its own
-        4-unknown problem (one re-simulation per state component per iteration); a window
-        whose cost would rise keeps its states. Returns ``(s, cost)``."""
+    def fit_states(self, theta, s, iters=3, trials=3):
+        """:meth:`window_states`' states and their total cost ``(s, cost)``."""
+        s, c = self.window_states(theta, s, iters, trials)
+        return s, float(np.sum(c))
+
+    def fit_states_multi(self, theta, s, iters=8):
+        """:meth:`window_states` from two starts, each window keeping the better: ``s`` and
+        ``s`` with the initial velocity at rest (a window near a reversal or a breakaway
+        can sit in a local minimum of its velocity several mm/s from the truth: measured
+        on the single rod, seed 0, a window starting at 2.8 mm/s ended 30 mm/s off from
+        the smoothed velocity, at 9x its cost from the true state). Returns ``(s, cost)``."""
+        s_a, c_a = self.window_states(theta, s, iters)
+        s_b = s.copy()
+        s_b[:, 1] = -self.x_guess[:, 1] / self.s_scale[1]
+        s_b, c_b = self.window_states(theta, s_b, iters)
+        b = c_b < c_a
+        s_a[b] = s_b[b]
+        return s_a, float(np.sum(np.where(b, c_b, c_a)))
+
+    def window_states(self, theta, s, iters=3, trials=3):
+        """Levenberg-Marquardt on the initial states alone (``theta`` fixed), each window its
+        own 4-unknown problem with its own damping (a window starting in or crossing the dry
+        friction's steep zone near v = 0 is far from linear in its initial velocity, and an
+        undamped Gauss-Newton step from the smoothed measured state there is rejected every
+        time: measured on the acceptance log of the single rod, seed 0, such windows kept
+        costs 2-24x their value at the true state). Each iteration: one forward-difference
+        Jacobian (one re-simulation per state component) and up to ``trials`` damped steps,
+        a window taking its first step that lowers its cost. Returns ``(s, c)``, ``c``
+        each window's cost (n_w,)."""
         s = s.copy()
 
         def res(s_):
@@ -129,23 +154,41 @@ class Shooting:
             return self.residual(z).reshape(self.nw, self.mw)
 
         r0 = res(s)
+        c0 = np.sum(r0 * r0, axis=1)
+        lam = np.full(self.nw, 1e-3)
         h = 1e-3
+        eye = np.eye(N_STATE)
         for _ in range(iters):
             J = np.empty((self.nw, self.mw, N_STATE))
             for c in range(N_STATE):
                 sc = s.copy()
                 sc[:, c] += h
                 J[:, :, c] = (res(sc) - r0) / h
-            A = np.einsum("wmi,wmj->wij", J, J) + 1e-9 * np.eye(N_STATE)
+            A = np.einsum("wmi,wmj->wij", J, J)
+            d = np.einsum("wii->wi", A).copy()
+            d[d <= 0] = 1.0
             g = np.einsum("wmi,wm->wi", J, r0)
-            step = -np.linalg.solve(A, g[..., None])[..., 0]
-            r1 = res(s + step)
-            better = np.sum(r1 * r1, axis=1) < np.sum(r0 * r0, axis=1)
-            s[better] += step[better]
-            r0[better] = r1[better]
-            if not better.any():
+            pending = np.ones(self.nw, bool)
+            moved = False
+            for _t in range(trials):
+                M = A + (lam[:, None] + 1e-12)[:, :, None] * d[:, :, None] * eye
+                step = -np.linalg.solve(M, g[..., None])[..., 0]
+                step[~pending] = 0.0
+                r1 = res(s + step)
+                c1 = np.sum(r1 * r1, axis=1)
+                better = pending & (c1 < c0)
+                s[better] += step[better]
+                r0[better] = r1[better]
+                c0[better] = c1[better]
+                lam[better] = np.maximum(lam[better] / 5.0, 1e-9)
+                lam[pending & ~better] *= 8.0
+                pending &= ~better
+                moved |= bool(better.any())
+                if not pending.any():
+                    break
+            if not moved:
                 break
-        return s, float(np.sum(r0 * r0))
+        return s, c0
 
     def jacobian(self, z, r0):
         """Forward-difference Jacobian blocks at ``z`` (``r0`` its residuals): ``Jt`` (n_w,
