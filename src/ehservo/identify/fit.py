@@ -159,6 +159,15 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.25, burn_in=0.0, max_nfev=40,
                        n_sub)
     else:
         sh1 = sh
+    # windows whose smoothed velocity comes within the dry friction's zone (v_s + 3 v_tanh,
+    # as the plant's tick_substeps) of zero: their initial velocity gets a second start
+    vz = np.abs(v) < kn.v_s + 3.0 * kn.v_tanh
+
+    def in_zone(st, n):
+        return vz[st[:, None] + np.arange(n + 1)[None, :]].any(axis=1)
+
+    zone = in_zone(starts[train], W)
+    zone1 = in_zone(sh1.starts, sh1.W)
     theta0 = np.array([start[k] / SCALES[k] for k in fit])
     lo = np.array([-0.25 / SCALES[k] if k == "null_bias" else 0.0 for k in fit])
     hi = np.array([0.25 / SCALES[k] if k == "null_bias" else np.inf for k in fit])
@@ -179,18 +188,20 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.25, burn_in=0.0, max_nfev=40,
         theta0, s0 = best[1], best[2]
     # each window's states from two starts (Shooting.fit_states_multi: windows near v = 0
     # have local minima in their initial velocity that the joint step cannot leave)
-    s0 = sh1.fit_states_multi(theta0, s0)[0]
+    s0 = sh1.fit_states_multi(theta0, s0, zone1)[0]
     z, r, Jt, Js = sh1.solve(theta0, s0, lo, hi, max_nfev)
     if sh1 is not sh:
         theta1 = z[:sh.nt]
-        s0 = sh.fit_states_multi(theta1, np.zeros((sh.nw, 4)))[0]
+        s0 = sh.fit_states_multi(theta1, np.zeros((sh.nw, 4)), zone)[0]
         z, r, Jt, Js = sh.solve(theta1, s0, lo, hi, max_nfev)
         sh.nfev += sh1.nfev
-    # the states again at the fitted parameters; if a window found a better minimum, the
-    # joint solve once more from there
+    # the states again at the fitted parameters (the joint step moves a window's state only
+    # as far as its linearisation allows), each from two starts, and if that lowered the
+    # cost the joint solve once more from there (measured on the single rod, seed 0: the
+    # states' cost fell by 55 and the re-solve moved b by 0.5 standard errors)
     theta = z[:sh.nt]
-    s2, c2 = sh.fit_states_multi(theta, z[sh.nt:].reshape(sh.nw, 4))
-    if c2 < float(r @ r) - 1.0:
+    s2, c2 = sh.fit_states_multi(theta, z[sh.nt:].reshape(sh.nw, 4), zone)
+    if c2 < float(r @ r):
         z, r, Jt, Js = sh.solve(theta, s2, lo, hi, max_nfev)
     theta, s_fit = z[:sh.nt], z[sh.nt:].reshape(sh.nw, 4)
     sd = np.sqrt(np.maximum(np.diag(sh.covariance(Jt, Js, r)), 0.0))
@@ -213,5 +224,5 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.25, burn_in=0.0, max_nfev=40,
     if not math.isfinite(validation["score"]):
         raise ValueError("the re-simulation of the fitted bench did not stay finite")
     validation["velocity_dither_rms"] = dither
-    return FitResult(pfit, est, iv, start, residuals, validation, held_out, sh.nfev,
+    return FitResult(pfit, est, iv, start, residuals, validation, held_out, round(sh.nfev),
                      directional)

@@ -31,6 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..plant.integrate import stable_substeps
+from ..plant.params import I_NULLB
 from ._kernels import spool_run, windows_run
 
 __all__ = ["Shooting"]
@@ -80,7 +81,8 @@ class Shooting:
         self.mw = 3 * (W - B)  # residuals per window
         # initial-state unknowns are deviations from x_guess in these units
         self.s_scale = np.array([sigma[0], 1e-3, sigma[1], sigma[2]])
-        self.nfev = 0  # re-simulations of all windows so far
+        self.nfev = 0.0  # re-simulations of all windows so far
+        self._sp_key, self._sp = None, None
 
     # ---- model ---------------------------------------------------------------------------
     def params_of(self, theta):
@@ -94,15 +96,38 @@ class Shooting:
         starts = self.starts if starts is None else starts
         xg = self.x_guess if x_guess is None else x_guess
         arr = p.to_array()
-        sp = np.empty((self.w.size, 2))
-        # the plant's sub-steps at rest (the count its RK4 uses away from the end stops)
-        n = max(self.n_sub, int(stable_substeps(0.0, 0.0, self.dt, arr)))
-        spool_run(self.w, self.dt, n, arr, sp)
+        sp = self._spool(arr)
         x0 = xg if s is None else xg + s * self.s_scale
         x0 = np.column_stack([x0, sp[starts, 0], sp[starts, 1]])
         out = np.empty((starts.size, self.W, 3))
         windows_run(starts, self.W, x0, self.w, self.dt, self.n_sub, arr, out)
         return out
+
+    def _spool(self, arr):
+        """Spool states (N, 2) of the parameter array ``arr`` (cached for the last null
+        bias, the only fitted parameter the spool's equation involves; the spool runs over
+        the whole log, not only the windows re-simulated)."""
+        key = float(arr[I_NULLB])
+        if self._sp_key != key:
+            sp = np.empty((self.w.size, 2))
+            # the plant's sub-steps at rest (the count its RK4 uses away from the end stops)
+            n = max(self.n_sub, int(stable_substeps(0.0, 0.0, self.dt, arr)))
+            spool_run(self.w, self.dt, n, arr, sp)
+            self._sp_key, self._sp = key, sp
+        return self._sp
+
+    def residual_of(self, theta, s, idx):
+        """Scaled residuals (len(idx), mw) of the windows ``idx`` alone, from their scaled
+        initial-state deviations ``s`` (len(idx), 4); counted as a fraction of one
+        re-simulation of all windows in :attr:`nfev`."""
+        self.nfev += idx.size / self.nw
+        try:
+            p = self.params_of(theta)
+        except ValueError:
+            return np.full((idx.size, self.mw), 1e3)
+        out = self.simulate(p, s, self.x_guess[idx], self.starts[idx])
+        r = ((self.meas[idx, self.B:] - out[:, self.B:]) / self.sigma).reshape(idx.size, -1)
+        return np.where(np.isfinite(r), r, 1e3)
 
     def residual(self, z):
         """Scaled residuals, window-major (n_w * mw,), of ``z = [theta, s.ravel()]``."""
@@ -123,21 +148,24 @@ class Shooting:
         s, c = self.window_states(theta, s, iters, trials)
         return s, float(np.sum(c))
 
-    def fit_states_multi(self, theta, s, iters=8):
-        """:meth:`window_states` from two starts, each window keeping the better: ``s`` and
-        ``s`` with the initial velocity at rest (a window near a reversal or a breakaway
-        can sit in a local minimum of its velocity several mm/s from the truth: measured
-        on the single rod, seed 0, a window starting at 2.8 mm/s ended 30 mm/s off from
-        the smoothed velocity, at 9x its cost from the true state). Returns ``(s, cost)``."""
+    def fit_states_multi(self, theta, s, zone, iters=8):
+        """:meth:`window_states`, then for the windows ``zone`` (bool (n_w,): those whose
+        velocity passes near zero) again from the initial velocity at rest, each window
+        keeping the better (a window near a reversal or a breakaway can sit in a local
+        minimum of its velocity several mm/s from the truth: measured on the single rod,
+        seed 0, a window starting at 2.8 mm/s ended 30 mm/s off from the smoothed
+        velocity, at 9x its cost from the true state). Returns ``(s, cost)``."""
         s_a, c_a = self.window_states(theta, s, iters)
+        iz = np.flatnonzero(zone)
         s_b = s.copy()
         s_b[:, 1] = -self.x_guess[:, 1] / self.s_scale[1]
-        s_b, c_b = self.window_states(theta, s_b, iters)
-        b = c_b < c_a
+        s_b, c_b = self.window_states(theta, s_b, iters, idx=iz)
+        b = np.zeros(self.nw, bool)
+        b[iz] = c_b[iz] < c_a[iz]
         s_a[b] = s_b[b]
         return s_a, float(np.sum(np.where(b, c_b, c_a)))
 
-    def window_states(self, theta, s, iters=3, trials=3):
+    def window_states(self, theta, s, iters=3, trials=3, idx=None):
         """Levenberg-Marquardt on the initial states alone (``theta`` fixed), each window its
         own 4-unknown problem with its own damping (a window starting in or crossing the dry
         friction's steep zone near v = 0 is far from linear in its initial velocity, and an
@@ -145,50 +173,59 @@ class Shooting:
         time: measured on the acceptance log of the single rod, seed 0, such windows kept
         costs 2-24x their value at the true state). Each iteration: one forward-difference
         Jacobian (one re-simulation per state component) and up to ``trials`` damped steps,
-        a window taking its first step that lowers its cost. Returns ``(s, c)``, ``c``
-        each window's cost (n_w,)."""
+        a window taking its first step that lowers its cost; a window stops once a step
+        lowers its cost by less than 1e-3 (the costs are sums of squared noise-scaled
+        residuals) or none of its steps lowers it. Only the windows ``idx`` (default: all)
+        are fitted. Returns ``(s, c)``, ``c`` each window's cost (n_w,) (0 outside ``idx``)."""
         s = s.copy()
-
-        def res(s_):
-            z = np.concatenate([theta, s_.ravel()])
-            return self.residual(z).reshape(self.nw, self.mw)
-
-        r0 = res(s)
+        idx = np.arange(self.nw) if idx is None else np.asarray(idx)
+        c_all = np.zeros(self.nw)
+        if idx.size == 0:
+            return s, c_all
+        ss = s[idx]
+        r0 = self.residual_of(theta, ss, idx)
         c0 = np.sum(r0 * r0, axis=1)
-        lam = np.full(self.nw, 1e-3)
+        lam = np.full(idx.size, 1e-3)
+        act = np.ones(idx.size, bool)
         h = 1e-3
         eye = np.eye(N_STATE)
         for _ in range(iters):
-            J = np.empty((self.nw, self.mw, N_STATE))
+            a = np.flatnonzero(act)
+            if a.size == 0:
+                break
+            ia = idx[a]
+            J = np.empty((a.size, self.mw, N_STATE))
             for c in range(N_STATE):
-                sc = s.copy()
+                sc = ss[a].copy()
                 sc[:, c] += h
-                J[:, :, c] = (res(sc) - r0) / h
+                J[:, :, c] = (self.residual_of(theta, sc, ia) - r0[a]) / h
             A = np.einsum("wmi,wmj->wij", J, J)
             d = np.einsum("wii->wi", A).copy()
             d[d <= 0] = 1.0
-            g = np.einsum("wmi,wm->wi", J, r0)
-            pending = np.ones(self.nw, bool)
-            moved = False
+            g = np.einsum("wmi,wm->wi", J, r0[a])
+            pend = np.ones(a.size, bool)
+            gain = np.zeros(a.size)
             for _t in range(trials):
-                M = A + (lam[:, None] + 1e-12)[:, :, None] * d[:, :, None] * eye
-                step = -np.linalg.solve(M, g[..., None])[..., 0]
-                step[~pending] = 0.0
-                r1 = res(s + step)
+                p_ = np.flatnonzero(pend)
+                M = A[p_] + (lam[a[p_]] + 1e-12)[:, None, None] * d[p_][:, :, None] * eye
+                step = -np.linalg.solve(M, g[p_][..., None])[..., 0]
+                r1 = self.residual_of(theta, ss[a[p_]] + step, ia[p_])
                 c1 = np.sum(r1 * r1, axis=1)
-                better = pending & (c1 < c0)
-                s[better] += step[better]
-                r0[better] = r1[better]
-                c0[better] = c1[better]
-                lam[better] = np.maximum(lam[better] / 5.0, 1e-9)
-                lam[pending & ~better] *= 8.0
-                pending &= ~better
-                moved |= bool(better.any())
-                if not pending.any():
+                ok = c1 < c0[a[p_]]
+                q = a[p_[ok]]
+                gain[p_[ok]] = c0[q] - c1[ok]
+                ss[q] += step[ok]
+                r0[q] = r1[ok]
+                c0[q] = c1[ok]
+                lam[q] = np.maximum(lam[q] / 5.0, 1e-9)
+                lam[a[p_[~ok]]] *= 8.0
+                pend[p_[ok]] = False
+                if not pend.any():
                     break
-            if not moved:
-                break
-        return s, c0
+            act[a[gain < 1e-3]] = False
+        s[idx] = ss
+        c_all[idx] = c0
+        return s, c_all
 
     def jacobian(self, z, r0):
         """Forward-difference Jacobian blocks at ``z`` (``r0`` its residuals): ``Jt`` (n_w,
