@@ -14,8 +14,11 @@ cheap and the refinement honest):
    every fitted parameter (the friction too) and each window's initial position, velocity
    and pressures fitted together against the measured position and pressures, each over its
    noise level; first on the windows cut in parts of about 0.1 s (a less nonlinear cost:
-   the right basin), then on the whole windows from there. Every fourth window is held out
-   for validation (re-simulated from the smoothed measured state, nothing fitted to it).
+   the right basin), then on the whole windows from there; before each stage and after the
+   last each window's initial state is fitted alone, from two starts near v = 0 (a local
+   minimum there biased the friction, :mod:`ehservo.identify.shooting`). Every fourth
+   window is held out for validation (re-simulated from the smoothed measured state,
+   nothing fitted to it).
 
 With the initial states fitted, the refinement is a plain (weighted) least-squares estimator
 of the simulator's own model under white sensor noise: no estimate of v, a or of the state

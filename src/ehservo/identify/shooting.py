@@ -17,6 +17,15 @@ Levenberg-Marquardt step is solved exactly by eliminating the windows' 4 x 4 blo
 ``jac_sparsity``: its sparse trust-region steps go through the iterative ``lsmr``, which on
 a 60 s log took as long as all the re-simulations together (31 s of 86 s measured).
 
+The initial states are first fitted window by window (:meth:`Shooting.window_states`, each
+window its own damped 4-unknown problem) and, for the windows whose velocity passes near
+zero, again from rest (:meth:`Shooting.fit_states_multi`): across the dry friction's steep
+zone a window's cost has local minima in its initial velocity that the joint step cannot
+leave, and a window left in one biases the friction to absorb its misfit (measured on the
+acceptance log of the single rod, seed 0: the states' cost from the smoothed measured state
+was 62681 against 47934 from the true state, and F_S came out 3.5 standard errors high;
+with the two starts 47820, and F_S 0.8).
+
 95 % intervals: ``1.96`` standard deviations of the parameters from the cluster-robust
 (sandwich) covariance with one cluster per window, the initial states profiled out:
 ``B^-1 (sum_w g_w g_w^T) B^-1 n_w / (n_w - n_theta)`` with ``B = sum_w (J_tw^T J_tw - J_tw^T
