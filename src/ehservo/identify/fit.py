@@ -23,8 +23,8 @@ cheap and the refinement honest):
 With the initial states fitted, the refinement is a plain (weighted) least-squares estimator
 of the simulator's own model under white sensor noise: no estimate of v, a or of the state
 enters it, so it has no bias from the differentiator's lag or noise. Its 95 % intervals are
-``1.96`` standard deviations from the window-clustered sandwich covariance with the initial
-states profiled out (:mod:`ehservo.identify.shooting`). Their coverage is measured in
+``1.96`` standard deviations from the delete-one-window jackknife with the initial states
+profiled out (:mod:`ehservo.identify.shooting`). Their coverage is measured in
 ``benchmarks/identify_acceptance.py`` and tested on a synthetic bench in
 ``tests/identify/test_coverage.py``.
 

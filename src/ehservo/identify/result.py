@@ -81,7 +81,7 @@ class FitResult:
             "# Identification report", "",
             "Equation-error start, then output-error refinement over re-simulated windows, "
             "each window's initial state fitted with the parameters (multiple shooting); "
-            "95 % intervals from the window-clustered sandwich covariance "
+            "95 % intervals from the delete-one-window jackknife "
             "(ehservo.identify.fit).", "", *rows, "",
             "## Held-out validation", "",
             f"- position RMS error {va['y_rms'] * 1e6:.3g} um against a sensor noise RMS of "

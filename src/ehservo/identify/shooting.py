@@ -26,13 +26,16 @@ acceptance log of the single rod, seed 0: the states' cost from the smoothed mea
 was 62681 against 47934 from the true state, and F_S came out 3.5 standard errors high;
 with the two starts 47820, and F_S 0.8).
 
-95 % intervals: ``1.96`` standard deviations of the parameters from the cluster-robust
-(sandwich) covariance with one cluster per window, the initial states profiled out:
-``B^-1 (sum_w g_w g_w^T) B^-1 n_w / (n_w - n_theta)`` with ``B = sum_w (J_tw^T J_tw - J_tw^T
-J_sw (J_sw^T J_sw)^-1 J_sw^T J_tw)`` (the Schur complement of the states' blocks), ``J_tw``,
-``J_sw`` window w's Jacobian in the parameters and in its initial state and ``g_w = J_tw^T
-r_w``. Windows share no samples and the sensor noise is white, so the clusters are
-independent whatever the correlation inside a window.
+95 % intervals: ``1.96`` standard deviations of the parameters from the delete-one-window
+jackknife (:meth:`Shooting.covariance`), the initial states profiled out: ``(n_w - 1) / n_w
+sum_w d_w d_w^T`` with ``d_w = (B - B_w)^-1 g_w``, ``B = sum_w B_w``, ``B_w = J_tw^T J_tw -
+J_tw^T J_sw (J_sw^T J_sw)^-1 J_sw^T J_tw`` (the Schur complement of the states' block),
+``J_tw``, ``J_sw`` window w's Jacobian in the parameters and in its initial state and ``g_w =
+J_tw^T r_w`` (less its projection on the states). Windows share no samples and the sensor
+noise is white, so the windows are independent whatever the correlation inside one; the
+window-clustered sandwich ``B^-1 (sum_w g_w g_w^T) B^-1`` assumes besides that no window
+holds a large share of the information, which a slow stop through the Stribeck zone can
+break (:meth:`Shooting.covariance`).
 """
 
 from __future__ import annotations
@@ -330,19 +333,38 @@ class Shooting:
                 Jt, Js = self.jacobian(z, r)
                 return z, r, Jt, Js
 
-    def covariance(self, Jt, Js, r):
-        """Sandwich covariance (module docstring) of the scaled parameters, (n_t, n_t)."""
+    def covariance(self, Jt, Js, r, method="jackknife"):
+        """Covariance of the scaled parameters (n_t, n_t), the initial states profiled out.
+
+        ``method="sandwich"``: the window-clustered sandwich (module docstring).
+        ``"jackknife"`` (default): the delete-one-window jackknife in its one-step form (the
+        cluster-robust CR3 estimator), ``(n_w - 1) / n_w sum_w d_w d_w^T`` with ``d_w =
+        (B - B_w)^-1 g_w``, ``B_w`` window w's Schur complement: the shift of the estimate
+        when window w is left out. It equals the sandwich when every window holds a small
+        share of the information, and is wider when one window carries most of it, where
+        the sandwich is too narrow: measured on the single rod, seed 3, one window (a slow
+        stop through the Stribeck zone, whose negative slope makes the model locally
+        unstable, so its sensitivities grow over the window) held 97 % of F_C's
+        information and 80 % of F_S's; the sandwich put the truth 6.7 and 2.4 standard
+        errors off, the jackknife 0.2 and 0.3 (the other parameters' ratios 1.0-1.4).
+        """
         nt, nw, mw = self.nt, self.nw, self.mw
         rw = r.reshape(nw, mw)
         Ass = np.einsum("wmi,wmj->wij", Js, Js) + 1e-12 * np.eye(N_STATE)
         Ast = np.einsum("wmi,wmj->wij", Js, Jt)
         Att = np.einsum("wmi,wmj->wij", Jt, Jt)
         schur = Att - np.einsum("wki,wkj->wij", Ast, np.linalg.solve(Ass, Ast))
-        bread = np.linalg.pinv(schur.sum(axis=0))
+        info = schur.sum(axis=0)
+        bread = np.linalg.pinv(info)
         # scores of the parameters with the states profiled out (the states' own scores
         # J_sw^T r_w vanish at the optimum; subtracting their projection keeps it exact
         # when the optimiser stopped short)
         gs = np.einsum("wmi,wm->wi", Js, rw)
         gt = np.einsum("wmi,wm->wi", Jt, rw)
         g = gt - np.einsum("wki,wk->wi", Ast, np.linalg.solve(Ass, gs[..., None])[..., 0])
-        return bread @ (g.T @ g) @ bread * nw / max(nw - nt, 1)
+        if method == "sandwich":
+            return bread @ (g.T @ g) @ bread * nw / max(nw - nt, 1)
+        if method != "jackknife":
+            raise ValueError(f"method must be 'jackknife' or 'sandwich', got {method!r}")
+        d = np.stack([np.linalg.pinv(info - schur[w]) @ g[w] for w in range(nw)])
+        return d.T @ d * (nw - 1) / nw
