@@ -345,8 +345,8 @@ class Shooting:
         the sandwich is too narrow: measured on the single rod, seed 3, one window (a slow
         stop through the Stribeck zone, whose negative slope makes the model locally
         unstable, so its sensitivities grow over the window) held 97 % of F_C's
-        information and 80 % of F_S's; the sandwich put the truth 6.7 and 2.4 standard
-        errors off, the jackknife 0.2 and 0.3 (the other parameters' ratios 1.0-1.4).
+        information and 80 % of F_S's; the sandwich put the truth 7.3 and 2.5 standard
+        errors off, the jackknife 0.3 and 0.4 (benchmarks/identify_acceptance.py).
         """
         nt, nw, mw = self.nt, self.nw, self.mw
         rw = r.reshape(nw, mw)
