@@ -14,14 +14,17 @@ cheap and the refinement honest):
    every fitted parameter (the friction too) and each window's initial position, velocity
    and pressures fitted together against the measured position and pressures, each over its
    noise level; first on the windows cut in parts of about 0.1 s (a less nonlinear cost:
-   the right basin), then on the whole windows from there. Every fourth window is held out
-   for validation (re-simulated from the smoothed measured state, nothing fitted to it).
+   the right basin), then on the whole windows from there; before each stage and after the
+   last each window's initial state is fitted alone, from two starts near v = 0 (a local
+   minimum there biased the friction, :mod:`ehservo.identify.shooting`). Every fourth
+   window is held out for validation (re-simulated from the smoothed measured state,
+   nothing fitted to it).
 
 With the initial states fitted, the refinement is a plain (weighted) least-squares estimator
 of the simulator's own model under white sensor noise: no estimate of v, a or of the state
 enters it, so it has no bias from the differentiator's lag or noise. Its 95 % intervals are
-``1.96`` standard deviations from the window-clustered sandwich covariance with the initial
-states profiled out (:mod:`ehservo.identify.shooting`). Their coverage is measured in
+``1.96`` standard deviations from the delete-one-window jackknife with the initial states
+profiled out (:mod:`ehservo.identify.shooting`). Their coverage is measured in
 ``benchmarks/identify_acceptance.py`` and tested on a synthetic bench in
 ``tests/identify/test_coverage.py``.
 
@@ -159,6 +162,15 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.25, burn_in=0.0, max_nfev=40,
                        n_sub)
     else:
         sh1 = sh
+    # windows whose smoothed velocity comes within the dry friction's zone (v_s + 3 v_tanh,
+    # as the plant's tick_substeps) of zero: their initial velocity gets a second start
+    vz = np.abs(v) < kn.v_s + 3.0 * kn.v_tanh
+
+    def in_zone(st, n):
+        return vz[st[:, None] + np.arange(n + 1)[None, :]].any(axis=1)
+
+    zone = in_zone(starts[train], W)
+    zone1 = in_zone(sh1.starts, sh1.W)
     theta0 = np.array([start[k] / SCALES[k] for k in fit])
     lo = np.array([-0.25 / SCALES[k] if k == "null_bias" else 0.0 for k in fit])
     hi = np.array([0.25 / SCALES[k] if k == "null_bias" else np.inf for k in fit])
@@ -177,14 +189,23 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.25, burn_in=0.0, max_nfev=40,
             if c_ < best[0]:
                 best = (c_, th, s_)
         theta0, s0 = best[1], best[2]
-    else:
-        s0 = sh1.fit_states(theta0, s0, iters=2)[0]
+    # each window's states from two starts (Shooting.fit_states_multi: windows near v = 0
+    # have local minima in their initial velocity that the joint step cannot leave)
+    s0 = sh1.fit_states_multi(theta0, s0, zone1)[0]
     z, r, Jt, Js = sh1.solve(theta0, s0, lo, hi, max_nfev)
     if sh1 is not sh:
         theta1 = z[:sh.nt]
-        s0 = sh.fit_states(theta1, np.zeros((sh.nw, 4)), iters=2)[0]
+        s0 = sh.fit_states_multi(theta1, np.zeros((sh.nw, 4)), zone)[0]
         z, r, Jt, Js = sh.solve(theta1, s0, lo, hi, max_nfev)
         sh.nfev += sh1.nfev
+    # the states again at the fitted parameters (the joint step moves a window's state only
+    # as far as its linearisation allows), each from two starts, and if that lowered the
+    # cost the joint solve once more from there (measured on the single rod, seed 0: the
+    # states' cost fell by 55 and the re-solve moved b by 0.5 standard errors)
+    theta = z[:sh.nt]
+    s2, c2 = sh.fit_states_multi(theta, z[sh.nt:].reshape(sh.nw, 4), zone)
+    if c2 < float(r @ r):
+        z, r, Jt, Js = sh.solve(theta, s2, lo, hi, max_nfev)
     theta, s_fit = z[:sh.nt], z[sh.nt:].reshape(sh.nw, 4)
     sd = np.sqrt(np.maximum(np.diag(sh.covariance(Jt, Js, r)), 0.0))
     est = {k: float(theta[i] * SCALES[k]) for i, k in enumerate(fit)}
@@ -206,5 +227,5 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.25, burn_in=0.0, max_nfev=40,
     if not math.isfinite(validation["score"]):
         raise ValueError("the re-simulation of the fitted bench did not stay finite")
     validation["velocity_dither_rms"] = dither
-    return FitResult(pfit, est, iv, start, residuals, validation, held_out, sh.nfev,
+    return FitResult(pfit, est, iv, start, residuals, validation, held_out, round(sh.nfev),
                      directional)

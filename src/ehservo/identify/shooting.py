@@ -17,13 +17,25 @@ Levenberg-Marquardt step is solved exactly by eliminating the windows' 4 x 4 blo
 ``jac_sparsity``: its sparse trust-region steps go through the iterative ``lsmr``, which on
 a 60 s log took as long as all the re-simulations together (31 s of 86 s measured).
 
-95 % intervals: ``1.96`` standard deviations of the parameters from the cluster-robust
-(sandwich) covariance with one cluster per window, the initial states profiled out:
-``B^-1 (sum_w g_w g_w^T) B^-1 n_w / (n_w - n_theta)`` with ``B = sum_w (J_tw^T J_tw - J_tw^T
-J_sw (J_sw^T J_sw)^-1 J_sw^T J_tw)`` (the Schur complement of the states' blocks), ``J_tw``,
-``J_sw`` window w's Jacobian in the parameters and in its initial state and ``g_w = J_tw^T
-r_w``. Windows share no samples and the sensor noise is white, so the clusters are
-independent whatever the correlation inside a window.
+The initial states are first fitted window by window (:meth:`Shooting.window_states`, each
+window its own damped 4-unknown problem) and, for the windows whose velocity passes near
+zero, again from rest (:meth:`Shooting.fit_states_multi`): across the dry friction's steep
+zone a window's cost has local minima in its initial velocity that the joint step cannot
+leave, and a window left in one biases the friction to absorb its misfit (measured on the
+acceptance log of the single rod, seed 0: the states' cost from the smoothed measured state
+was 62681 against 47934 from the true state, and F_S came out 3.5 standard errors high;
+with the two starts 47820, and F_S 0.8).
+
+95 % intervals: ``1.96`` standard deviations of the parameters from the delete-one-window
+jackknife (:meth:`Shooting.covariance`), the initial states profiled out: ``(n_w - 1) / n_w
+sum_w d_w d_w^T`` with ``d_w = (B - B_w)^-1 g_w``, ``B = sum_w B_w``, ``B_w = J_tw^T J_tw -
+J_tw^T J_sw (J_sw^T J_sw)^-1 J_sw^T J_tw`` (the Schur complement of the states' block),
+``J_tw``, ``J_sw`` window w's Jacobian in the parameters and in its initial state and ``g_w =
+J_tw^T r_w`` (less its projection on the states). Windows share no samples and the sensor
+noise is white, so the windows are independent whatever the correlation inside one; the
+window-clustered sandwich ``B^-1 (sum_w g_w g_w^T) B^-1`` assumes besides that no window
+holds a large share of the information, which a slow stop through the Stribeck zone can
+break (:meth:`Shooting.covariance`).
 """
 
 from __future__ import annotations
@@ -31,6 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..plant.integrate import stable_substeps
+from ..plant.params import I_NULLB
 from ._kernels import spool_run, windows_run
 
 __all__ = ["Shooting"]
@@ -80,7 +93,8 @@ class Shooting:
         self.mw = 3 * (W - B)  # residuals per window
         # initial-state unknowns are deviations from x_guess in these units
         self.s_scale = np.array([sigma[0], 1e-3, sigma[1], sigma[2]])
-        self.nfev = 0  # re-simulations of all windows so far
+        self.nfev = 0.0  # re-simulations of all windows so far
+        self._sp_key, self._sp = None, None
 
     # ---- model ---------------------------------------------------------------------------
     def params_of(self, theta):
@@ -94,15 +108,38 @@ class Shooting:
         starts = self.starts if starts is None else starts
         xg = self.x_guess if x_guess is None else x_guess
         arr = p.to_array()
-        sp = np.empty((self.w.size, 2))
-        # the plant's sub-steps at rest (the count its RK4 uses away from the end stops)
-        n = max(self.n_sub, int(stable_substeps(0.0, 0.0, self.dt, arr)))
-        spool_run(self.w, self.dt, n, arr, sp)
+        sp = self._spool(arr)
         x0 = xg if s is None else xg + s * self.s_scale
         x0 = np.column_stack([x0, sp[starts, 0], sp[starts, 1]])
         out = np.empty((starts.size, self.W, 3))
         windows_run(starts, self.W, x0, self.w, self.dt, self.n_sub, arr, out)
         return out
+
+    def _spool(self, arr):
+        """Spool states (N, 2) of the parameter array ``arr`` (cached for the last null
+        bias, the only fitted parameter the spool's equation involves; the spool runs over
+        the whole log, not only the windows re-simulated)."""
+        key = float(arr[I_NULLB])
+        if self._sp_key != key:
+            sp = np.empty((self.w.size, 2))
+            # the plant's sub-steps at rest (the count its RK4 uses away from the end stops)
+            n = max(self.n_sub, int(stable_substeps(0.0, 0.0, self.dt, arr)))
+            spool_run(self.w, self.dt, n, arr, sp)
+            self._sp_key, self._sp = key, sp
+        return self._sp
+
+    def residual_of(self, theta, s, idx):
+        """Scaled residuals (len(idx), mw) of the windows ``idx`` alone, from their scaled
+        initial-state deviations ``s`` (len(idx), 4); counted as a fraction of one
+        re-simulation of all windows in :attr:`nfev`."""
+        self.nfev += idx.size / self.nw
+        try:
+            p = self.params_of(theta)
+        except ValueError:
+            return np.full((idx.size, self.mw), 1e3)
+        out = self.simulate(p, s, self.x_guess[idx], self.starts[idx])
+        r = ((self.meas[idx, self.B:] - out[:, self.B:]) / self.sigma).reshape(idx.size, -1)
+        return np.where(np.isfinite(r), r, 1e3)
 
     def residual(self, z):
         """Scaled residuals, window-major (n_w * mw,), of ``z = [theta, s.ravel()]``."""
@@ -118,34 +155,89 @@ class Shooting:
         return np.where(np.isfinite(r), r, 1e3)
 
     # ---- solvers -------------------------------------------------------------------------
-    def fit_states(self, theta, s, iters=3):
-        """Gauss-Newton on the initial states alone (``theta`` fixed), each window its own
-        4-unknown problem (one re-simulation per state component per iteration); a window
-        whose cost would rise keeps its states. Returns ``(s, cost)``."""
+    def fit_states(self, theta, s, iters=3, trials=3):
+        """:meth:`window_states`' states and their total cost ``(s, cost)``."""
+        s, c = self.window_states(theta, s, iters, trials)
+        return s, float(np.sum(c))
+
+    def fit_states_multi(self, theta, s, zone, iters=8):
+        """:meth:`window_states`, then for the windows ``zone`` (bool (n_w,): those whose
+        velocity passes near zero) again from the initial velocity at rest, each window
+        keeping the better (a window near a reversal or a breakaway can sit in a local
+        minimum of its velocity several mm/s from the truth: measured on the single rod,
+        seed 0, a window starting at 2.8 mm/s ended 30 mm/s off from the smoothed
+        velocity, at 9x its cost from the true state). Returns ``(s, cost)``."""
+        s_a, c_a = self.window_states(theta, s, iters)
+        iz = np.flatnonzero(zone)
+        s_b = s.copy()
+        s_b[:, 1] = -self.x_guess[:, 1] / self.s_scale[1]
+        s_b, c_b = self.window_states(theta, s_b, iters, idx=iz)
+        b = np.zeros(self.nw, bool)
+        b[iz] = c_b[iz] < c_a[iz]
+        s_a[b] = s_b[b]
+        return s_a, float(np.sum(np.where(b, c_b, c_a)))
+
+    def window_states(self, theta, s, iters=3, trials=3, idx=None):
+        """Levenberg-Marquardt on the initial states alone (``theta`` fixed), each window its
+        own 4-unknown problem with its own damping (a window starting in or crossing the dry
+        friction's steep zone near v = 0 is far from linear in its initial velocity, and an
+        undamped Gauss-Newton step from the smoothed measured state there is rejected every
+        time: measured on the acceptance log of the single rod, seed 0, such windows kept
+        costs 2-24x their value at the true state). Each iteration: one forward-difference
+        Jacobian (one re-simulation per state component) and up to ``trials`` damped steps,
+        a window taking its first step that lowers its cost; a window stops once a step
+        lowers its cost by less than 1e-3 (the costs are sums of squared noise-scaled
+        residuals) or none of its steps lowers it. Only the windows ``idx`` (default: all)
+        are fitted. Returns ``(s, c)``, ``c`` each window's cost (n_w,) (0 outside ``idx``)."""
         s = s.copy()
-
-        def res(s_):
-            z = np.concatenate([theta, s_.ravel()])
-            return self.residual(z).reshape(self.nw, self.mw)
-
-        r0 = res(s)
+        idx = np.arange(self.nw) if idx is None else np.asarray(idx)
+        c_all = np.zeros(self.nw)
+        if idx.size == 0:
+            return s, c_all
+        ss = s[idx]
+        r0 = self.residual_of(theta, ss, idx)
+        c0 = np.sum(r0 * r0, axis=1)
+        lam = np.full(idx.size, 1e-3)
+        act = np.ones(idx.size, bool)
         h = 1e-3
+        eye = np.eye(N_STATE)
         for _ in range(iters):
-            J = np.empty((self.nw, self.mw, N_STATE))
-            for c in range(N_STATE):
-                sc = s.copy()
-                sc[:, c] += h
-                J[:, :, c] = (res(sc) - r0) / h
-            A = np.einsum("wmi,wmj->wij", J, J) + 1e-9 * np.eye(N_STATE)
-            g = np.einsum("wmi,wm->wi", J, r0)
-            step = -np.linalg.solve(A, g[..., None])[..., 0]
-            r1 = res(s + step)
-            better = np.sum(r1 * r1, axis=1) < np.sum(r0 * r0, axis=1)
-            s[better] += step[better]
-            r0[better] = r1[better]
-            if not better.any():
+            a = np.flatnonzero(act)
+            if a.size == 0:
                 break
-        return s, float(np.sum(r0 * r0))
+            ia = idx[a]
+            J = np.empty((a.size, self.mw, N_STATE))
+            for c in range(N_STATE):
+                sc = ss[a].copy()
+                sc[:, c] += h
+                J[:, :, c] = (self.residual_of(theta, sc, ia) - r0[a]) / h
+            A = np.einsum("wmi,wmj->wij", J, J)
+            d = np.einsum("wii->wi", A).copy()
+            d[d <= 0] = 1.0
+            g = np.einsum("wmi,wm->wi", J, r0[a])
+            pend = np.ones(a.size, bool)
+            gain = np.zeros(a.size)
+            for _t in range(trials):
+                p_ = np.flatnonzero(pend)
+                M = A[p_] + (lam[a[p_]] + 1e-12)[:, None, None] * d[p_][:, :, None] * eye
+                step = -np.linalg.solve(M, g[p_][..., None])[..., 0]
+                r1 = self.residual_of(theta, ss[a[p_]] + step, ia[p_])
+                c1 = np.sum(r1 * r1, axis=1)
+                ok = c1 < c0[a[p_]]
+                q = a[p_[ok]]
+                gain[p_[ok]] = c0[q] - c1[ok]
+                ss[q] += step[ok]
+                r0[q] = r1[ok]
+                c0[q] = c1[ok]
+                lam[q] = np.maximum(lam[q] / 5.0, 1e-9)
+                lam[a[p_[~ok]]] *= 8.0
+                pend[p_[ok]] = False
+                if not pend.any():
+                    break
+            act[a[gain < 1e-3]] = False
+        s[idx] = ss
+        c_all[idx] = c0
+        return s, c_all
 
     def jacobian(self, z, r0):
         """Forward-difference Jacobian blocks at ``z`` (``r0`` its residuals): ``Jt`` (n_w,
@@ -241,19 +333,38 @@ class Shooting:
                 Jt, Js = self.jacobian(z, r)
                 return z, r, Jt, Js
 
-    def covariance(self, Jt, Js, r):
-        """Sandwich covariance (module docstring) of the scaled parameters, (n_t, n_t)."""
+    def covariance(self, Jt, Js, r, method="jackknife"):
+        """Covariance of the scaled parameters (n_t, n_t), the initial states profiled out.
+
+        ``method="sandwich"``: the window-clustered sandwich (module docstring).
+        ``"jackknife"`` (default): the delete-one-window jackknife in its one-step form (the
+        cluster-robust CR3 estimator), ``(n_w - 1) / n_w sum_w d_w d_w^T`` with ``d_w =
+        (B - B_w)^-1 g_w``, ``B_w`` window w's Schur complement: the shift of the estimate
+        when window w is left out. It equals the sandwich when every window holds a small
+        share of the information, and is wider when one window carries most of it, where
+        the sandwich is too narrow: measured on the single rod, seed 3, one window (a slow
+        stop through the Stribeck zone, whose negative slope makes the model locally
+        unstable, so its sensitivities grow over the window) held 97 % of F_C's
+        information and 80 % of F_S's; the sandwich put the truth 7.3 and 2.5 standard
+        errors off, the jackknife 0.3 and 0.4 (benchmarks/identify_acceptance.py).
+        """
         nt, nw, mw = self.nt, self.nw, self.mw
         rw = r.reshape(nw, mw)
         Ass = np.einsum("wmi,wmj->wij", Js, Js) + 1e-12 * np.eye(N_STATE)
         Ast = np.einsum("wmi,wmj->wij", Js, Jt)
         Att = np.einsum("wmi,wmj->wij", Jt, Jt)
         schur = Att - np.einsum("wki,wkj->wij", Ast, np.linalg.solve(Ass, Ast))
-        bread = np.linalg.pinv(schur.sum(axis=0))
+        info = schur.sum(axis=0)
+        bread = np.linalg.pinv(info)
         # scores of the parameters with the states profiled out (the states' own scores
         # J_sw^T r_w vanish at the optimum; subtracting their projection keeps it exact
         # when the optimiser stopped short)
         gs = np.einsum("wmi,wm->wi", Js, rw)
         gt = np.einsum("wmi,wm->wi", Jt, rw)
         g = gt - np.einsum("wki,wk->wi", Ast, np.linalg.solve(Ass, gs[..., None])[..., 0])
-        return bread @ (g.T @ g) @ bread * nw / max(nw - nt, 1)
+        if method == "sandwich":
+            return bread @ (g.T @ g) @ bread * nw / max(nw - nt, 1)
+        if method != "jackknife":
+            raise ValueError(f"method must be 'jackknife' or 'sandwich', got {method!r}")
+        d = np.stack([np.linalg.pinv(info - schur[w]) @ g[w] for w in range(nw)])
+        return d.T @ d * (nw - 1) / nw
