@@ -30,7 +30,8 @@ from ehservo.experiments.paper import paper_trajectories
 from ehservo.export import LAW_INPUTS, cosimulate, export_fmu
 from ehservo.export.cosim import FmuSlave
 from ehservo.plant import BenchParams, rest_state
-from ehservo.plant.integrate import integrate
+from ehservo.plant.hydraulics import spool_play
+from ehservo.plant.integrate import DEFAULT_SUBSTEPS, advance, integrate
 
 fmpy = pytest.importorskip("fmpy")
 from fmpy.validation import validate_fmu  # noqa: E402
@@ -161,7 +162,7 @@ def test_plant_fmu_is_the_plant(fmus, tmp_path, area_ratio):
     """Stepped by exactly dt (FmuSlave): integrate()'s states bit for bit, the typical bench
     (centre leakage, play, null bias) included, double and single rod; through simulate_fmu,
     whose step sizes are differences of communication points ((k+1) dt - k dt, a few ulps off
-    dt), to rounding."""
+    dt), integrate()'s tick stepped by those same sizes, bit for bit."""
     plant = BenchParams.typical_bench(area_ratio=area_ratio)
     res = export_fmu(tmp_path, plant=plant, y0=0.01)
     n = 3000
@@ -180,11 +181,21 @@ def test_plant_fmu_is_the_plant(fmus, tmp_path, area_ratio):
         sl.close()
     assert np.array_equal(np.array(rows), ref[:, :4])
     got = _simulate(res.path, {"u": u}, n, ["y", "v", "p1", "p2"])
-    scale = np.abs(ref[:n, :4]).max(axis=0)
-    # the piston hits the end stop at 0.14 m/s near tick 1560, where the steps' few-ulp
-    # jitter is amplified: measured 1.2e-12 of the range in v, 2.4e-13 in p1 (integrate()
-    # itself stepped by the same jittered steps gives the same numbers)
-    assert np.all(np.abs(got - ref[:n, :4]).max(axis=0) <= 1e-11 * scale)
+    assert np.array_equal(got, _stepped_by(plant, 0.01, u[: n - 1], np.diff(np.arange(n) * DT)))
+
+
+def _stepped_by(plant, y0, u, steps):
+    """The plant's own tick (the valve's play, then ``advance``) over the given step sizes
+    [s]: the states y, v, p1, p2 at the n + 1 points, shape (n + 1, 4)."""
+    p = plant.to_array()
+    x = np.array(rest_state(plant, y0), dtype=float)
+    w = 0.0
+    rows = [x[:4].copy()]
+    for uk, h in zip(u, steps, strict=True):
+        w = spool_play(uk, w, p)
+        advance(x, w, h, DEFAULT_SUBSTEPS, p)
+        rows.append(x[:4].copy())
+    return np.array(rows)
 
 
 COSIM = [("sine", "desired_compensation"), ("quintic", "desired_compensation"),
