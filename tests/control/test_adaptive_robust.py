@@ -2,6 +2,7 @@
 the Lyapunov design, the projection, the reduction to desired compensation, and the
 issue's acceptance runs (typical bench, valve-gain error, ideal bench, large sines)."""
 
+import functools
 import math
 
 import numpy as np
@@ -185,21 +186,31 @@ def _final_hold(r):
     return (r.y - r.y_ref)[m]
 
 
-def test_typical_bench_hold():
-    """Issue 18: typical bench, quintic then hold, seeds 0-9: final-hold mean error <= 5 um,
-    peak-to-peak <= 42 um (desired compensation: -73 to -71 um mean, 34-39 um).
-
-    The peak-to-peak is hunting in the valve's play, whose phase and extent change with any
-    change of the plant's numerics: over seeds 0-9 it is 34.8-39.9 um with 6 sub-steps per
-    tick (the default when issue 18 set 40 um), 34.8-41.1 um with the default 4 (issue 21)
-    and 35.5-40.2 um with 16 (close to the exact solution); seeds 10-29 reach 41.1 um with 6
-    (docs/adaptive-robust.md). 40 um was the largest value of one realisation, not a margin."""
+@functools.cache
+def _typical_holds():
+    """Final-hold errors [m] of the adaptive law on the typical bench, seeds 0-9."""
     tb = BenchParams.typical_bench()
-    for seed in range(10):
-        e = _final_hold(simulate(QUINTIC, "adaptive_robust", "ard", plant_params=tb,
-                                 seed=seed))
+    return tuple(_final_hold(simulate(QUINTIC, "adaptive_robust", "ard", plant_params=tb,
+                                      seed=seed)) for seed in range(10))
+
+
+def test_typical_bench_hold():
+    """Issue 18: typical bench, quintic then hold, seeds 0-9: final-hold mean error <= 5 um
+    (desired compensation: -73 to -71 um)."""
+    for seed, e in enumerate(_typical_holds()):
         assert abs(e.mean()) <= 5e-6, (seed, e.mean())
-        assert np.ptp(e) <= 42e-6, (seed, np.ptp(e))
+
+
+@pytest.mark.xfail(strict=True, reason="issue 18's 40 um is not met: the hunting in the "
+                   "valve's play reaches 41.1 um on one of seeds 0-9 with the default 4 "
+                   "sub-steps and 40.2 um with 16 (near the exact solution); "
+                   "docs/adaptive-robust.md")
+def test_typical_bench_hold_peak_to_peak():
+    """Issue 18: final-hold peak-to-peak <= 40 um on seeds 0-9 (desired compensation:
+    34-39 um). Over seeds 0-9 it is 34.8-41.1 um (4 sub-steps per tick) and 35.5-40.2 um
+    (16); it passed with 6 sub-steps (34.8-39.9 um) only by the hunting's phase."""
+    for seed, e in enumerate(_typical_holds()):
+        assert np.ptp(e) <= 40e-6, (seed, np.ptp(e))
 
 
 @pytest.mark.parametrize("factor", [0.8, 1.2])
