@@ -43,8 +43,13 @@ def test_default_within_1um_and_0p1_percent_of_4x_substeps_on_the_paper_runs():
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-@pytest.mark.parametrize("n_sub, bound", [(DEFAULT_SUBSTEPS, 2e-6), (6, 1e-6)])
-def test_noisy_input_against_4x_substeps_over_10s(seed, n_sub, bound):
+@pytest.mark.parametrize("n_sub", [
+    pytest.param(DEFAULT_SUBSTEPS, marks=pytest.mark.xfail(
+        strict=True, reason="the default 4 sub-steps miss 1 um on this rougher-than-paper "
+        "input (1.0-1.4 um); over the paper's runs they are within 0.2 um "
+        "(the test above, benchmarks/bench_plant_accuracy.py)")),
+    6])
+def test_noisy_input_against_4x_substeps_over_10s(seed, n_sub):
     # a rougher input than any paper run: white noise on u at every tick, so the velocity
     # crosses the friction's steep zone (|v| < v_tanh) about every 10 ms. Measured against
     # 4x the sub-steps: 1.0-1.4 um at the default (4), 0.49-0.66 um with 6 sub-steps (the
@@ -55,7 +60,7 @@ def test_noisy_input_against_4x_substeps_over_10s(seed, n_sub, bound):
     a = integrate(x0, u, n_sub=n_sub, params=p)
     b = integrate(x0, u, n_sub=4 * n_sub, params=p)
     assert np.ptp(a[:, 0]) > 0.05  # a real motion
-    assert np.max(np.abs(a[:, 0] - b[:, 0])) < bound
+    assert np.max(np.abs(a[:, 0] - b[:, 0])) < 1e-6
 
 
 def test_friction_zone_crossing_doubles_the_substeps():
