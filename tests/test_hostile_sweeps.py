@@ -850,7 +850,9 @@ def test_13_tune_cli_all_workers_dead_exit_2_naming_the_scheduler(tmp_path):
 
 def test_20_ctrl_c_to_the_process_group_exit_130_without_worker_tracebacks(tmp_path):
     spec = tmp_path / "s.toml"
-    spec.write_text(SHORT_TOML.replace("runs = 2", "runs = 60\nbatch = 2"))
+    # long enough (several seconds on two free cores) that the sweep is still running when the
+    # signal arrives after its first part file: 60 runs could finish in the polling gap
+    spec.write_text(SHORT_TOML.replace("runs = 2", "runs = 2000\nbatch = 2"))
     out = tmp_path / "X"
     env = {**os.environ, "PYTHONPATH": SRC}
     proc = subprocess.Popen([sys.executable, "-m", "ehservo.cli", "sweep", str(spec), "--out",
