@@ -248,7 +248,9 @@ def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done, ti
 
     client, cluster = connect(scheduler, workers)
     own_client = scheduler is None or isinstance(scheduler, str)  # threads or "processes"
-    frames = []
+    # every new row, made one frame at the end: a frame per batch cost the client process
+    # 4 ms of the cores the workers use
+    rows_all = []
 
     def collect(chunk, rows, exc=None):
         """Write and keep a task's rows (``exc``: the task was lost, its runs become
@@ -257,10 +259,9 @@ def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done, ti
         saved = exc is None
         if exc is not None:
             rows = _lost_rows(spec, chunk, exc)
-        df = _frame(rows, spec)
         if runs_dir is not None and saved:
-            _write_part(df, spec, runs_dir)
-        frames.append(df)
+            _write_part(rows, spec, runs_dir)
+        rows_all.extend(rows)
         done += len(rows)
         if progress:
             progress(done, spec.n_runs)
@@ -280,7 +281,7 @@ def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done, ti
                 except Exception as e:  # noqa: BLE001 - as a Dask task's
                     rows, exc = None, e
                 collect(futures[fut], rows, exc)
-            return frames
+            return _one_frame(rows_all, spec)
         for fut, rows, exc in watched(client, futures, timeout,
                                       lambda: _no_worker(spec, runs_dir, timeout)):
             collect(futures[fut], rows, exc)
@@ -289,4 +290,10 @@ def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done, ti
             client.close()
         if cluster is not None and cluster is not client:
             cluster.close()
-    return frames
+    return _one_frame(rows_all, spec)
+
+
+def _one_frame(rows, spec):
+    """``[frame]`` of ``rows`` sorted by run (``[]`` without rows): what ``_compute``
+    returns."""
+    return [_frame(sorted(rows, key=lambda r: r["run"]), spec)] if rows else []

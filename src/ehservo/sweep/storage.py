@@ -45,7 +45,15 @@ class SweepPartError(SweepExistsError):
     """A part file of DIR/runs is unreadable or was written by another spec (named)."""
 
 
-def _write_part(df, spec: SweepSpec, folder: Path) -> Path:
+def _write_part(rows, spec: SweepSpec, folder: Path) -> Path:
+    """Write one finished batch, ``rows`` (dicts, as :func:`ehservo.sweep.worker.run_one`
+    returns them), to ``folder/part-FIRST-LAST.parquet`` atomically, sorted by run.
+
+    The Arrow table is built from the rows column by column with the part schema's types
+    (no pandas frame per batch: the client process runs this while the workers compute);
+    NaN in a float column is stored as null, as pandas' conversion stores it, and read back
+    as NaN.
+    """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -54,15 +62,15 @@ def _write_part(df, spec: SweepSpec, folder: Path) -> Path:
     schema = getattr(spec, "_part_schema", None)
     if schema is None:
         schema = spec._part_schema = part_schema(spec)
-    for name in schema.names:
-        if name not in df.columns:
-            df[name] = None
-    table = pa.Table.from_pandas(df[schema.names], schema=schema, preserve_index=False)
+    rows = sorted(rows, key=lambda r: r["run"])
+    arrays = [pa.array([r.get(f.name) for r in rows], type=f.type, from_pandas=True)
+              for f in schema]
+    table = pa.Table.from_arrays(arrays, schema=schema)
     meta = dict(table.schema.metadata or {})
     meta[_META_SPEC] = spec.canonical().encode()
     meta[_META_VERSION] = __version__.encode()
     table = table.replace_schema_metadata(meta)
-    name = f"part-{int(df['run'].min()):07d}-{int(df['run'].max()):07d}.parquet"
+    name = f"part-{int(rows[0]['run']):07d}-{int(rows[-1]['run']):07d}.parquet"
     path = folder / name
     with atomic_file(path, force=True, what="sweep batch") as tmp:
         pq.write_table(table, tmp)
