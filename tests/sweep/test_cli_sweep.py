@@ -82,14 +82,15 @@ def test_ctrl_c_leaves_complete_files_and_says_how_to_resume(tmp_path):
     import time
 
     spec = tmp_path / "s.toml"
-    spec.write_text(SPEC.replace("runs = 2", "runs = 40\nbatch = 2"))
+    # 800 runs of 1.5 s: the sweep cannot end between the first part file and the signal
+    spec.write_text(SPEC.replace("runs = 2", "runs = 400\nbatch = 2"))
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "ehservo.cli", "sweep", str(spec), "--out", str(out),
            "--workers", "2"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and not list(out.glob("runs/part-*.parquet")):
-        time.sleep(0.2)
+        time.sleep(0.01)
     proc.send_signal(signal.SIGINT)
     stdout, _ = proc.communicate(timeout=120)
     assert proc.returncode == 130, stdout
@@ -97,11 +98,11 @@ def test_ctrl_c_leaves_complete_files_and_says_how_to_resume(tmp_path):
     names = [p.name for p in (out / "runs").iterdir()]
     assert all(n.startswith("part-") and n.endswith(".parquet") for n in names), names
     saved = pd.read_parquet(out / "runs")
-    assert 2 <= len(saved) < 80
+    assert 2 <= len(saved) < 800
     r = CliRunner().invoke(main, ["sweep", str(spec), "--out", str(out), "--workers", "2"])
     assert r.exit_code == 0, r.output
     df = pd.read_parquet(out / "runs")
-    assert sorted(df["run"]) == list(range(80))
+    assert sorted(df["run"]) == list(range(800))
 
 
 @pytest.mark.parametrize("kind", ["fifo", "file", "dangling"])

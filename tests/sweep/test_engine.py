@@ -27,6 +27,25 @@ def test_same_frame_with_1_and_2_workers():
     assert one.loc[4, "max_abs_error_m"] == m["max_abs_error_m"]
 
 
+def test_frame_with_and_without_out_and_from_disk_are_the_same(tmp_path):
+    """A law option drawn for one law only (NaN in the other law's rows, and a batch of
+    those rows alone): the frame run_sweep returns has the same values and dtypes with and
+    without ``out`` and as load_results reads it back (it was an object column with
+    ``out``); the part files hold each batch's rows."""
+    spec = short_spec(controller={"backstepping": {"c1": {"uniform": [40.0, 120.0]}}})
+    with_out = run_sweep(spec, out=tmp_path / "sw", workers=2, batch=3)
+    without = run_sweep(spec, workers=2, batch=3)
+    back = load_results(tmp_path / "sw")
+    assert with_out["controller.c1"].dtype == np.float64
+    assert with_out["controller.c1"].isna().tolist() == [False] * 3 + [True] * 3
+    pd.testing.assert_frame_equal(with_out, without, check_exact=True)
+    pd.testing.assert_frame_equal(with_out, back, check_exact=True)
+    parts = sorted(p.name for p in (tmp_path / "sw" / "runs").iterdir())
+    assert parts == ["part-0000000-0000002.parquet", "part-0000003-0000005.parquet"]
+    linear = pq.read_table(tmp_path / "sw" / "runs" / parts[1])
+    assert linear.column("controller.c1").null_count == 3  # NaN stored as null, as before
+
+
 def test_results_on_disk_resume_and_spec_guard(tmp_path, client):
     out = tmp_path / "sw"
     spec = short_spec()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
 import threading
 
@@ -26,7 +28,7 @@ from .health import health_metrics
 from .metrics import compute_metrics
 from .result import SimulationResult
 
-__all__ = ["simulate"]
+__all__ = ["shared_inputs", "simulate"]
 
 def _is_auto(d) -> bool:
     from ..differentiators import AutoKalman
@@ -83,6 +85,37 @@ def _check_reference(trajectory, ref, plant, dt):
     if isinstance(freq, int | float) and freq >= 0.5 / dt:
         raise ValueError(f"trajectory frequency {freq:g} Hz is not below the Nyquist frequency "
                          f"{0.5 / dt:g} Hz of the loop (dt = {dt:g} s)")
+
+
+#: the memo of :func:`shared_inputs` in this thread's context (None outside one)
+_SHARED = contextvars.ContextVar("ehservo_simulate_shared", default=None)
+
+
+@contextlib.contextmanager
+def shared_inputs():
+    """Within the block, :func:`simulate` calls of this thread share the inputs that do not
+    depend on the run's draws: the reference samples of one trajectory object (the same
+    object, the same ``duration`` and ``dt``; evaluated once, about 0.15 ms of a 4 s run)
+    and the static-error mask, and the differentiator built from the same method name,
+    options and ``dt`` (read by the loop, never changed by it). Results are the same to the
+    last bit as without the block. A sweep's task runs its batch of runs in one
+    (:func:`ehservo.sweep.run_batch`). The arrays a result holds may then be shared
+    with the other results of the block: do not write into them.
+    """
+    token = _SHARED.set({})
+    try:
+        yield
+    finally:
+        _SHARED.reset(token)
+
+
+def _memo_key(*parts):
+    """A key of the :func:`shared_inputs` memo, or None when a part is not hashable."""
+    try:
+        hash(parts)
+    except TypeError:
+        return None
+    return parts
 
 
 _DEFAULTS: dict = {}
@@ -222,7 +255,15 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     ctrl = _ctrl.make(controller, plant, model_params, controller_options, dt=dt)
     if getattr(ctrl.law, "dt", dt) != dt:
         raise ValueError(f"controller dt = {ctrl.law.dt} s differs from the loop's dt = {dt} s")
-    diff, dkind = _ctrl.loop_differentiator(differentiator, dt, differentiator_options)
+    memo = _SHARED.get()
+    dkey = (None if memo is None or not isinstance(differentiator, str) else _memo_key(
+        "diff", differentiator, dt, tuple(sorted((differentiator_options or {}).items()))))
+    if dkey is not None and dkey in memo:
+        diff, dkind = memo[dkey]
+    else:
+        diff, dkind = _ctrl.loop_differentiator(differentiator, dt, differentiator_options)
+        if dkey is not None:
+            memo[dkey] = diff, dkind
     if duration is None:
         if not hasattr(trajectory, "t_end"):
             raise TypeError(f"trajectory {trajectory!r} has no t_end: give duration")
@@ -242,10 +283,21 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
                          f"{n * n_sub:.3g} plant sub-steps, more than the {MAX_RK4_STEPS:.0e} "
                          "of one call (about a minute of compiled loop, which runs to its end "
                          "even after Ctrl-C); lower n_sub or split the run")
-    t = np.arange(n) * dt
-    ref = _reference(trajectory.evaluate(t), n)
-    if ref.shape != (n, 4) or not np.all(np.isfinite(ref)):
-        raise ValueError("trajectory.evaluate(t) must return 4 finite arrays (y, v, a, jerk)")
+    # the trajectory object is kept in the memo with its samples: its id is not reused
+    rkey = None if memo is None else ("ref", id(trajectory), n, dt, static_settle)
+    shared = None if rkey is None else memo.get(rkey)
+    if shared is not None and shared[0] is trajectory:
+        t, ref, hold = shared[1:]
+    else:
+        t = np.arange(n) * dt
+        ref = _reference(trajectory.evaluate(t), n)
+        if ref.shape != (n, 4) or not np.all(np.isfinite(ref)):
+            raise ValueError("trajectory.evaluate(t) must return 4 finite arrays (y, v, a, "
+                             "jerk)")
+        hold = (trajectory.hold_mask(t, settle=static_settle)
+                if hasattr(trajectory, "hold_mask") else None)
+        if rkey is not None:
+            memo[rkey] = trajectory, t, ref, hold
     _check_reference(trajectory, ref, plant, dt)
     auto_note = None
     if isinstance(differentiator, str) and _is_auto(diff):
@@ -271,8 +323,6 @@ def simulate(trajectory, controller="backstepping", differentiator="ard", *, dur
     rec[completed:] = np.nan
     est[completed:] = np.nan
     cols = {name: rec[:, i] for i, name in enumerate(REC_COLUMNS)}
-    hold = trajectory.hold_mask(t, settle=static_settle) if hasattr(trajectory,
-                                                                   "hold_mask") else None
     metrics = compute_metrics(t, cols["y"], ref[:, 0], cols["u"], cols["v"], cols["a"],
                               cols["v_hat"], cols["a_hat"], stroke=plant.l, t_from=metrics_from,
                               hold_mask=hold, completed=completed)

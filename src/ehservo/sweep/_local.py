@@ -133,6 +133,7 @@ class ForkClient(ThreadClient):
     """
 
     def _make_pool(self):
+        self._futures = []
         return None  # forked at the first submit
 
     def submit(self, fn, *args, pure=False, **kwargs):  # noqa: ARG002 - Client's signature
@@ -148,14 +149,20 @@ class ForkClient(ThreadClient):
                 # only the sweep's own numeric code, no lock of another thread
                 warnings.simplefilter("ignore", DeprecationWarning)
                 # the first submit forks the workers
-                return self._pool.submit(_in_worker_thread, fn, args, kwargs)
-        return self._pool.submit(_in_worker_thread, fn, args, kwargs)
+                fut = self._pool.submit(_in_worker_thread, fn, args, kwargs)
+        else:
+            fut = self._pool.submit(_in_worker_thread, fn, args, kwargs)
+        self._futures.append(fut)
+        return fut
 
     def close(self):
         """Cancel the runs not started, wait for the running ones and end the workers
-        (idempotent)."""
+        (idempotent). When every run has finished the workers are told to exit and not
+        waited for (their exit, 5-10 ms, overlaps what the caller does next; the pool's
+        own thread reaps them)."""
         if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
+            done = all(f.done() for f in self._futures)
+            self._pool.shutdown(wait=not done, cancel_futures=True)
 
 
 def fork_available() -> bool:

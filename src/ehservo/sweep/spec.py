@@ -173,9 +173,10 @@ class SweepSpec:
             (t, name): [(k, form_of(v)) for k, v in sorted(self._options_for(t, name).items())]
             for t in _OPTION_TABLES for name in {c[t] for c in self.combos}}
 
-    def __getstate__(self):  # what travels to the workers: no cached Arrow schema
+    def __getstate__(self):  # what travels to the workers: no cached schema or trajectory
         state = dict(self.__dict__)
         state.pop("_part_schema", None)
+        state.pop("_trajectories", None)
         return state
 
     def _axis_values(self, sw, key):
@@ -295,6 +296,15 @@ class SweepSpec:
         duration : float or None
             Length of a sine [s] (default ``[trajectory] duration``, else 10 s).
         """
+        # one object per (name, duration) in this process: the runs of a batch then share
+        # its reference samples (ehservo.simulation.api.shared_inputs)
+        cache = self.__dict__.setdefault("_trajectories", {})
+        key = (name, duration)
+        if key not in cache:
+            cache[key] = self._make_trajectory(name, duration)
+        return cache[key]
+
+    def _make_trajectory(self, name, duration):
         from ..trajectories import HoldMoveHold, Sine
 
         o = dict(_TRAJ_OPTS[name])

@@ -84,8 +84,13 @@ def run_batch(doc, indices: list) -> list:
         One row per index, in the order given (the columns of
         :func:`ehservo.sweep.run_sweep`'s frame).
     """
+    from ..simulation.api import shared_inputs
+
     spec = doc if isinstance(doc, SweepSpec) else _validated(doc)
-    return [run_one(spec, int(i)) for i in indices]
+    # the runs of a batch share their reference samples and differentiator (the same to
+    # the last bit as one simulate call each): what a loop of simulate calls repeats
+    with shared_inputs():
+        return [run_one(spec, int(i)) for i in indices]
 
 
 def _validated(doc: dict) -> SweepSpec:
