@@ -35,6 +35,16 @@ def _cpu():
     return t.user + t.system + t.children_user + t.children_system
 
 
+def _reap(timeout=10.0):
+    """Wait until this process's worker processes have exited and are reaped, so that their
+    CPU time is in ``os.times()``' children fields (run_sweep does not wait for them)."""
+    import multiprocessing
+
+    deadline = time.monotonic() + timeout
+    while multiprocessing.active_children() and time.monotonic() < deadline:
+        time.sleep(0.001)
+
+
 def _warm(doc):
     """One run of the spec (run 0) through the sweep's own task code: loads numba's cache
     and imports what a task needs."""
@@ -84,7 +94,9 @@ def main(argv=None):
                 os.environ[POOL_ENV] = pool
                 df = run_sweep(spec, workers=n_workers)  # the default engine, as a user calls it
                 assert len(df) == spec.n_runs
-            t, c = time.perf_counter() - t0, _cpu() - c0
+            t = time.perf_counter() - t0
+            _reap()  # the pool's workers, told to exit and not waited for by run_sweep
+            c = _cpu() - c0
             if t < best[name]:
                 best[name], cpu[name] = t, c
     os.environ.pop(POOL_ENV, None)
