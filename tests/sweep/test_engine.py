@@ -143,6 +143,14 @@ def _worker_settings(dask_worker):
             os.environ.get("OMP_NUM_THREADS"))
 
 
+def test_local_pools_end_on_single_runs():
+    from ehservo.sweep.cluster import LOCAL_MIN_BATCH
+
+    sizes = [len(c) for c in _batches(list(range(100)), None, 2, min_batch=LOCAL_MIN_BATCH)]
+    assert sum(sizes) == 100 and sizes == sorted(sizes, reverse=True)
+    assert LOCAL_MIN_BATCH == 1 and sizes[-2:] == [1, 1] and max(sizes) <= MAX_BATCH
+
+
 @pytest.mark.parametrize("parent, worker", [("65536", None), ("1000000", "1000000")])
 def test_local_cluster_workers_without_trim_and_profiler(monkeypatch, parent, worker):
     # Dask's own trim value (which an earlier nanny leaves in this process's environment)

@@ -209,11 +209,13 @@ def start_rows(spec, client):
     The pool's worker processes are forked here, by the thread that calls this: call it
     before starting other threads (``ehservo paper`` starts its band first).
     """
-    from .engine import _batches, run_batch
+    from .cluster import LOCAL_MIN_BATCH, _batches
     from .spec import load_spec
+    from .worker import run_batch
 
     spec = load_spec(spec)
-    chunks = _batches(list(range(spec.n_runs)), spec.batch, client.n_workers)
+    chunks = _batches(list(range(spec.n_runs)), spec.batch, client.n_workers,
+                      min_batch=LOCAL_MIN_BATCH)
     # the parsed spec travels with each task (pickled to a worker process): no task parses
     # or validates it again
     futures = [client.submit(run_batch, spec, c) for c in chunks]

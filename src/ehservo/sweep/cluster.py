@@ -24,16 +24,20 @@ MAX_BATCH = 50
 #: fewest runs per task of the automatic batching, but for the last one (amortises the
 #: ~2 ms of scheduler and client work per task)
 MIN_BATCH = 4
+#: the same for the local pools (:mod:`ehservo.sweep._local`), whose task costs about 0.2 ms
+#: of the client's time: the last tasks are single runs, so the workers end within one run
+LOCAL_MIN_BATCH = 1
 
 
-def _batches(indices, batch, n_workers):
+def _batches(indices, batch, n_workers, min_batch=MIN_BATCH):
     """Split ``indices`` (run indices, list) into the runs of each Dask task, in order.
 
     ``batch`` fixes the task size. ``None`` is guided self-scheduling: each task takes
-    1/(4 n_workers) of the runs still unassigned, between :data:`MIN_BATCH` and
-    :data:`MAX_BATCH`. Dask starts tasks in submission order, so the large tasks come first
-    (few, to amortise the per-task overhead) and the small ones last, which keeps the workers
-    finishing together instead of one idling through the other's last large batch.
+    1/(4 n_workers) of the runs still unassigned, between ``min_batch`` (:data:`MIN_BATCH`
+    for Dask, :data:`LOCAL_MIN_BATCH` for a local pool) and :data:`MAX_BATCH`. Dask starts
+    tasks in submission order, so the large tasks come first (few, to amortise the per-task
+    overhead) and the small ones last, which keeps the workers finishing together instead
+    of one idling through the other's last large batch.
     """
     if batch is not None:
         return [indices[i:i + batch] for i in range(0, len(indices), batch)]
@@ -41,7 +45,7 @@ def _batches(indices, batch, n_workers):
     i = 0
     share = 4 * max(n_workers, 1)
     while i < len(indices):
-        size = min(MAX_BATCH, max(MIN_BATCH, math.ceil((len(indices) - i) / share)))
+        size = min(MAX_BATCH, max(min_batch, math.ceil((len(indices) - i) / share)))
         parts.append(indices[i:i + size])
         i += size
     return parts
@@ -268,7 +272,8 @@ def _compute(spec, todo, runs_dir, scheduler, workers, batch, progress, done, ti
 
     try:
         n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
-        chunks = _batches(todo, batch, n_workers)
+        chunks = _batches(todo, batch, n_workers, min_batch=(
+            LOCAL_MIN_BATCH if isinstance(client, ThreadClient) else MIN_BATCH))
         # the parsed spec travels with each task (pickled for Dask: no task parses or
         # validates it)
         futures = {client.submit(run_batch, spec, c, pure=False): c for c in chunks}
