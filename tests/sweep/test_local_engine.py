@@ -143,3 +143,41 @@ def test_a_dead_forked_worker_makes_its_runs_error_rows_and_saves_the_others(tmp
     monkeypatch.undo()
     resumed = run_sweep(short_spec(), out=tmp_path / "sw", workers=2)  # a resume runs the rest
     assert len(resumed) == 6 and set(resumed["status"]) == {"ok"}
+
+
+def _pid_after(delay):
+    import time
+
+    time.sleep(delay)
+    return os.getpid()
+
+
+def test_a_pool_with_the_parent_as_a_worker_gives_the_same_rows_and_shares_the_tasks():
+    if not fork_available():
+        pytest.skip("no fork on this platform")
+    spec = short_spec()
+    alone = run_sweep(spec, workers=2, batch=1)
+    pool = ForkClient(2, in_parent=True)
+    try:
+        shared = run_sweep(spec, scheduler=pool, batch=1)
+        # 24 tasks of 20 ms: the forked worker takes them from the front, this process from
+        # the back, and every task runs once
+        futs = [pool.submit(_pid_after, 0.02) for _ in range(24)]
+        pids = [f.result(timeout=60) for f in futs]
+    finally:
+        pool.close()
+    pd.testing.assert_frame_equal(_bits(shared), _bits(alone))
+    assert len(set(pids)) == 2 and os.getpid() in pids
+    assert pids[-1] == os.getpid() and pids[0] != os.getpid()
+
+
+def test_closing_a_pool_with_the_parent_as_a_worker_cancels_what_has_not_started():
+    if not fork_available():
+        pytest.skip("no fork on this platform")
+    pool = ForkClient(2, in_parent=True)
+    futs = [pool.submit(_pid_after, 0.2) for _ in range(20)]
+    futs[0].result(timeout=60)
+    pool.close()  # waits for the running ones (one per worker), cancels the rest
+    assert all(f.done() for f in futs)
+    assert 10 <= sum(f.cancelled() for f in futs) <= 17
+    pool.close()  # idempotent
