@@ -68,6 +68,16 @@ def client():
     cluster.close()
 
 
+@pytest.fixture
+def nothing_listens(monkeypatch):
+    """An address no scheduler listens on, for in-process calls; connect() gives up on it
+    after 1 s instead of its 10 s (Dask retries a refused connection until the timeout)."""
+    from ehservo.sweep import cluster
+
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT_S", 1.0)
+    return "tcp://127.0.0.1:9"
+
+
 def cli(*args):
     return CliRunner().invoke(main, [str(a) for a in args])
 
@@ -168,7 +178,8 @@ def test_4_every_part_has_the_same_columns_and_types(tmp_path, client):
 
 # ---- 6, 20: validation before any deletion or connection ---------------------------------
 
-def test_6_bad_scheduler_with_force_deletes_nothing_and_writes_nothing(tmp_path, client):
+def test_6_bad_scheduler_with_force_deletes_nothing_and_writes_nothing(tmp_path, client,
+                                                                      nothing_listens):
     out = tmp_path / "X"
     run_sweep(spec_with(), out=out, scheduler=client)
     parts = sorted(p.name for p in (out / "runs").iterdir())
@@ -180,7 +191,7 @@ def test_6_bad_scheduler_with_force_deletes_nothing_and_writes_nothing(tmp_path,
     assert sorted(p.name for p in (out / "runs").iterdir()) == parts
     assert (out / "spec.json").read_text() == spec_json
     fresh = tmp_path / "new"
-    r = cli("sweep", spec, "--out", fresh, "--scheduler", "tcp://127.0.0.1:9")
+    r = cli("sweep", spec, "--out", fresh, "--scheduler", nothing_listens)
     assert r.exit_code == 2 and not fresh.exists()  # no spec.json, no folder
 
 
@@ -376,7 +387,8 @@ def test_20_repeated_values_and_spellings_are_one_combination():
 
 # ---- issue 23 item 5: the metrics window covers the motion -----------------------------------
 
-def test_23_5_default_window_covers_a_quintic_move_and_a_late_window_warns(tmp_path):
+def test_23_5_default_window_covers_a_quintic_move_and_a_late_window_warns(tmp_path,
+                                                                         nothing_listens):
     from ehservo import simulate
     from ehservo.sweep.engine import run_one
 
@@ -398,7 +410,7 @@ def test_23_5_default_window_covers_a_quintic_move_and_a_late_window_warns(tmp_p
     assert not ex.window_warning and ex.metrics_from <= 0.2
     f = tmp_path / "late.toml"
     f.write_text(SHORT_TOML.replace("duration = 1.5", "duration = 1.5\nmetrics_from = 1.0"))
-    r = cli("sweep", f, "--out", tmp_path / "o", "--scheduler", "tcp://127.0.0.1:9")
+    r = cli("sweep", f, "--out", tmp_path / "o", "--scheduler", nothing_listens)
     assert "miss part of the motion" in r.output
 
 
@@ -468,16 +480,36 @@ def test_7_ctrl_c_during_tune_writes_the_finished_trials(tmp_path, client):
     assert (tmp_path / "tune_cost.png").exists()
 
 
+def _computed(client, prefix="run_batch"):
+    """Tasks of ``prefix`` computed on the client's scheduler since it started (a count
+    that only grows: Dask's TaskPrefix.state_counts)."""
+    def count(dask_scheduler):
+        tp = dask_scheduler.task_prefixes.get(prefix)
+        return 0 if tp is None else tp.state_counts["memory"]
+    return client.run_on_scheduler(count)
+
+
 def test_7_ctrl_c_to_the_tune_command_exit_130(tmp_path, client):
     f = tmp_path / "t.toml"
     f.write_text(SHORT_TOML.replace("runs = 2", "runs = 2\n") +
                  "[tune]\ntrials = 2000\nruns = 2\nparallel = 1\nc1 = [20.0, 120.0]\n")
     out = tmp_path / "o"
     env = {**os.environ, "PYTHONPATH": SRC}
+    before = _computed(client)
     proc = subprocess.Popen([sys.executable, "-m", "ehservo.cli", "tune", str(f), "--out",
                              str(out), "--scheduler", client.scheduler.address],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    time.sleep(25)  # start-up, then a few trials of ~0.1 s
+    # a trial is 2 tasks (2 runs on 2 workers) and the next trial's are submitted only once
+    # its cost is recorded: with 5 tasks computed, at least trial 0 is complete (even after
+    # an evaluation of the defaults first), instead of a fixed 25 s sleep for the start-up
+    # and a few trials
+    deadline = time.monotonic() + 180
+    while _computed(client) < before + 5:
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            stdout, stderr = proc.communicate()
+            pytest.fail(f"no trial done in 180 s (exit {proc.returncode}): {stdout}{stderr}")
+        time.sleep(0.1)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stdout + stderr

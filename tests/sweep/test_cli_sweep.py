@@ -67,7 +67,11 @@ def test_bad_spec_exit_2_names_the_key_and_runs_nothing(tmp_path):
     tomllib.loads(SPEC)  # the good one parses
 
 
-def test_unreachable_scheduler_exit_2(tmp_path):
+def test_unreachable_scheduler_exit_2(tmp_path, monkeypatch):
+    from ehservo.sweep import cluster
+
+    # a refused connection is retried until the timeout: 1 s here instead of 10 s
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT_S", 1.0)
     spec = tmp_path / "s.toml"
     spec.write_text(SPEC)
     r = CliRunner().invoke(main, ["sweep", str(spec), "--out", str(tmp_path / "o"),

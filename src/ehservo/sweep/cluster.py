@@ -17,13 +17,18 @@ from .schema import _frame
 from .storage import _write_part, load_results
 from .worker import _lost_rows, run_batch
 
-__all__ = ["MAX_BATCH", "MIN_BATCH", "NO_WORKER_TIMEOUT_S", "NoWorkerError", "connect", "watched"]
+__all__ = ["CONNECT_TIMEOUT_S", "MAX_BATCH", "MIN_BATCH", "NO_WORKER_TIMEOUT_S", "NoWorkerError",
+           "connect", "watched"]
 
 #: most runs per task of the automatic batching (~0.25 s of work at 5 ms per run)
 MAX_BATCH = 50
 #: fewest runs per task of the automatic batching, but for the last one (amortises the
 #: ~2 ms of scheduler and client work per task)
 MIN_BATCH = 4
+#: seconds [s] :func:`connect` tries to reach a scheduler given by address before it gives
+#: up (Dask retries a refused connection until then); the tests lower it for addresses
+#: that nothing listens on
+CONNECT_TIMEOUT_S = 10.0
 
 
 def _batches(indices, batch, n_workers):
@@ -99,7 +104,8 @@ def connect(scheduler=None, workers=None):
     Parameters
     ----------
     scheduler : str, distributed.Client or None
-        ``"tcp://host:port"`` of a running scheduler (10 s connection timeout), a client
+        ``"tcp://host:port"`` of a running scheduler (connection timeout
+        :data:`CONNECT_TIMEOUT_S`, 10 s), a client
         (returned as is), ``"processes"``: start a LocalCluster of worker processes, or
         None: the local pool (:func:`ehservo.sweep._local.local_client`: processes forked
         from this one, or threads).
@@ -133,8 +139,9 @@ def connect(scheduler=None, workers=None):
         return Client(cluster), cluster
     if isinstance(scheduler, str):
         try:
-            return Client(scheduler, timeout="10s"), None
+            return Client(scheduler, timeout=CONNECT_TIMEOUT_S), None
         except (OSError, TimeoutError, ValueError) as exc:
+            # Dask's message names the timeout ("Timed out trying to connect ... after 10 s")
             raise SpecError(f"scheduler {scheduler!r}: cannot connect ({exc})") from None
     return scheduler, None
 
