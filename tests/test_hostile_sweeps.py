@@ -658,7 +658,18 @@ def _bounded(fn, timeout):
 DEAD = spec_with(sweep={"runs": 40, "duration": 60.0, "batch": 1})
 
 
-def test_13_all_workers_dead_ends_the_sweep_runs_saved_and_a_resume_completes(tmp_path):
+@pytest.fixture
+def quick_polls(monkeypatch):
+    """The watchdog of an in-process sweep or tuning looks at the workers every 0.5 s
+    instead of 2 s (sweep.cluster._POLL_S), so a dead cluster is noticed soon after its
+    no-worker timeout; the timeout itself, and what happens then, are unchanged."""
+    from ehservo.sweep import cluster
+
+    monkeypatch.setattr(cluster, "_POLL_S", 0.5)
+
+
+def test_13_all_workers_dead_ends_the_sweep_runs_saved_and_a_resume_completes(tmp_path,
+                                                                             quick_polls):
     want = run_sweep(DEAD)  # uninterrupted, threads of this process (also warms the JIT cache)
     out = tmp_path / "X"
     with _Cluster(tmp_path) as cl:
@@ -676,7 +687,8 @@ def test_13_all_workers_dead_ends_the_sweep_runs_saved_and_a_resume_completes(tm
             _bounded(lambda: run_sweep(DEAD, out=out, scheduler=cl.address, progress=kill,
                                        no_worker_timeout=2.0), 180)
         after_kill = time.monotonic() - killed[0]
-    # about 2 s without a worker + two 2 s polls (4 s measured); the rest is slack for load
+    # about 2 s without a worker + two polls (4 s measured with 2 s polls); the rest is slack
+    # for load
     assert after_kill < 60, after_kill
     msg = str(err.value)
     assert isinstance(err.value, SpecError)
@@ -755,7 +767,7 @@ def test_13_tune_no_worker_timeout_must_be_seconds_above_0(tmp_path, bad):
     assert not (tmp_path / "X").exists()
 
 
-def test_13_tune_all_workers_dead_ends_naming_the_scheduler_trials_kept(tmp_path):
+def test_13_tune_all_workers_dead_ends_naming_the_scheduler_trials_kept(tmp_path, quick_polls):
     run_sweep(SHORT)  # warms the JIT cache the workers load
     d = copy.deepcopy(TUNE)
     d["tune"]["trials"] = 8
