@@ -193,7 +193,15 @@ def test_paper_interrupted_leaves_the_previous_set(tmp_path):
     before = {str(p.relative_to(out)): p.read_bytes() for p in out.rglob("*") if p.is_file()}
     proc = subprocess.Popen(CLI + ["paper", "--quick", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)
+    # the signal comes once the new set is being written (its temporary folder beside res
+    # exists: the runs are done, the figures and side studies under way), the moment the
+    # previous set is most at risk, instead of after a fixed 6 s, which a faster command
+    # outruns; should the folder come and go between two looks, the command finishes and
+    # the complete-new-set branch below holds
+    deadline = time.monotonic() + 240
+    while not list(tmp_path.glob(".res.*.tmp")) and proc.poll() is None:
+        assert time.monotonic() < deadline, "ehservo paper --quick wrote nothing in 240 s"
+        time.sleep(0.02)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=300)
     after = {str(p.relative_to(out)): p.read_bytes() for p in out.rglob("*") if p.is_file()}
