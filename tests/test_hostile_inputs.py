@@ -361,9 +361,10 @@ print(status("VmHWM:") - base)
 def _big_csv(path: Path, rows: int):
     t = np.round(np.arange(rows) * 1e-3, 6)
     x = np.round(0.05 * np.sin(t), 9)
-    with path.open("w") as fh:
-        fh.write("time,position,note\n")
-        np.savetxt(fh, np.column_stack([t, x]), fmt=["%.6f", "%.9f,ok"], delimiter=",")
+    # the bytes of np.savetxt(fmt=["%.6f", "%.9f,ok"]), in half its time
+    text = "\n".join([f"{a:.6f},{b:.9f},ok" for a, b in zip(t.tolist(), x.tolist(),
+                                                           strict=True)])
+    path.write_text("time,position,note\n" + text + "\n")
     return path.stat().st_size
 
 
