@@ -495,6 +495,9 @@ def test_7_ctrl_c_to_the_tune_command_exit_130(tmp_path, client):
                  "[tune]\ntrials = 2000\nruns = 2\nparallel = 1\nc1 = [20.0, 120.0]\n")
     out = tmp_path / "o"
     env = {**os.environ, "PYTHONPATH": SRC}
+    settle = time.monotonic() + 60  # tasks an earlier test left running count no trial
+    while any(client.processing().values()) and time.monotonic() < settle:
+        time.sleep(0.05)
     before = _computed(client)
     proc = subprocess.Popen([sys.executable, "-m", "ehservo.cli", "tune", str(f), "--out",
                              str(out), "--scheduler", client.scheduler.address],
