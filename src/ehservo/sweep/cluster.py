@@ -17,7 +17,8 @@ from .schema import _frame
 from .storage import _write_part, load_results
 from .worker import _lost_rows, run_batch
 
-__all__ = ["MAX_BATCH", "MIN_BATCH", "NO_WORKER_TIMEOUT_S", "NoWorkerError", "connect", "watched"]
+__all__ = ["CONNECT_TIMEOUT_S", "LOCAL_MIN_BATCH", "MAX_BATCH", "MIN_BATCH", "NO_WORKER_TIMEOUT_S",
+           "NoWorkerError", "connect", "watched"]
 
 #: most runs per task of the automatic batching (~0.25 s of work at 5 ms per run)
 MAX_BATCH = 50
@@ -27,6 +28,10 @@ MIN_BATCH = 4
 #: the same for the local pools (:mod:`ehservo.sweep._local`), whose task costs about 0.2 ms
 #: of the client's time: the last tasks are single runs, so the workers end within one run
 LOCAL_MIN_BATCH = 1
+#: seconds [s] :func:`connect` tries to reach a scheduler given by address before it gives
+#: up (Dask retries a refused connection until then); the tests lower it for addresses
+#: that nothing listens on
+CONNECT_TIMEOUT_S = 10.0
 
 
 def _batches(indices, batch, n_workers, min_batch=MIN_BATCH):
@@ -103,7 +108,8 @@ def connect(scheduler=None, workers=None):
     Parameters
     ----------
     scheduler : str, distributed.Client or None
-        ``"tcp://host:port"`` of a running scheduler (10 s connection timeout), a client
+        ``"tcp://host:port"`` of a running scheduler (connection timeout
+        :data:`CONNECT_TIMEOUT_S`, 10 s), a client
         (returned as is), ``"processes"``: start a LocalCluster of worker processes, or
         None: the local pool (:func:`ehservo.sweep._local.local_client`: processes forked
         from this one, or threads).
@@ -137,8 +143,9 @@ def connect(scheduler=None, workers=None):
         return Client(cluster), cluster
     if isinstance(scheduler, str):
         try:
-            return Client(scheduler, timeout="10s"), None
+            return Client(scheduler, timeout=CONNECT_TIMEOUT_S), None
         except (OSError, TimeoutError, ValueError) as exc:
+            # Dask's message names the timeout ("Timed out trying to connect ... after 10 s")
             raise SpecError(f"scheduler {scheduler!r}: cannot connect ({exc})") from None
     return scheduler, None
 
