@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..control import LinearStateFeedback, design_params
 from ..io.atomic import atomic_output_dir, check_output_dir
@@ -66,6 +67,13 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
     """
     final = Path(out_dir)
     check_output_dir(final, what="out_dir")  # refuse an unusable folder before simulating
+    # OpenBLAS's worker threads only spin here (the matrices are 6 x 6 to 4000 x 6): about
+    # 1.5 s of CPU taken from this call's own threads on 2 cores, for the same results
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _reproduce(final, seed, quick, progress, command, band)
+
+
+def _reproduce(final: Path, seed, quick, progress, command, band) -> dict:
     plant = BenchParams()
     results, metrics = {}, {}
     t0 = time.perf_counter()
