@@ -7,32 +7,60 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 __all__ = ["FiguresCancelled", "write_figures"]
 
 
+class _Panels:
+    """One figure of 8 x 3.6 in with one axes, reused for every time-series panel.
+
+    A new figure per panel costs about 95 ms of CPU (under the GIL) where a reused one costs
+    about 60: its axes, ticks and grid lines are built once. Between panels the data lines
+    and the legend are removed, and the colour cycle, the data limits, the autoscaling and
+    the subplot parameters are reset, so each panel is laid out and drawn as on a new figure.
+    Agg directly (``matplotlib.figure.Figure``), without pyplot's figure manager.
+    """
+
+    def __init__(self):
+        self.fig = Figure(figsize=(8, 3.6))
+        FigureCanvasAgg(self.fig)
+        self.ax = self.fig.subplots()
+        self._params = {k: getattr(self.fig.subplotpars, k)
+                        for k in ("left", "right", "bottom", "top", "wspace", "hspace")}
+        self.ax.set_xlabel("time [s]")
+        self.ax.grid(alpha=0.3)
+
+    def new(self, title, ylabel):
+        self.ax.set_title(title, fontsize=10)
+        self.ax.set_ylabel(ylabel)
+        return self.fig, self.ax
+
+    def save(self, path: Path):
+        fig, ax = self.fig, self.ax
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        legend = ax.get_legend()
+        for artist in [*ax.lines, *([legend] if legend is not None else [])]:
+            artist.remove()
+        ax.set_prop_cycle(None)
+        ax.relim()
+        ax.set_autoscale_on(True)
+        fig.subplots_adjust(**self._params)
+
+
 def _save(fig, path: Path, written: list):
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    written.panels.save(path)
     written.append(path)
 
 
-def _panel(title, ylabel):
-    fig, ax = plt.subplots(figsize=(8, 3.6))
-    ax.set_title(title, fontsize=10)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(ylabel)
-    ax.grid(alpha=0.3)
-    return fig, ax
+def _panel(title, ylabel, written):
+    return written.panels.new(title, ylabel)
 
 
 def _position(r, title, path, written):
-    fig, ax = _panel(title, "position [mm]")
+    fig, ax = _panel(title, "position [mm]", written)
     ax.plot(r.t, r.y_ref * 1e3, "k--", lw=1, label="desired position")
     ax.plot(r.t, r.y * 1e3, lw=0.9, label="position")
     ax.legend(fontsize=8)
@@ -40,13 +68,13 @@ def _position(r, title, path, written):
 
 
 def _error(r, title, path, written):
-    fig, ax = _panel(title, "position error [mm]")
+    fig, ax = _panel(title, "position error [mm]", written)
     ax.plot(r.t, r.error * 1e3, lw=0.8)
     _save(fig, path, written)
 
 
 def _estimates(runs, true_run, key, title, ylabel, path, written, ref=None, ylim=None):
-    fig, ax = _panel(title, ylabel)
+    fig, ax = _panel(title, ylabel, written)
     # the simulated true value first, in grey (in closed loop it carries the hydraulic
     # mode's ringing), then the estimates, then the desired value (as in the paper's figures)
     ax.plot(true_run.t, getattr(true_run, key) * 1e3, color="0.6", lw=0.5, alpha=0.35,
@@ -71,7 +99,7 @@ def _estimates(runs, true_run, key, title, ylabel, path, written, ref=None, ylim
 
 
 def _inputs(runs, title, path, written):
-    fig, ax = _panel(title, "valve input u [-]")
+    fig, ax = _panel(title, "valve input u [-]", written)
     for label, r in runs:
         ax.plot(r.t, r.u, lw=0.6, label=label, alpha=0.6 if label.startswith("classic") else 1)
     ax.legend(fontsize=8, loc="upper right")
@@ -90,6 +118,7 @@ class _Written(list):
     def __init__(self, cancel):
         super().__init__()
         self._cancel = cancel
+        self.panels = _Panels()
 
     def append(self, path):
         super().append(path)
@@ -185,7 +214,7 @@ def write_figures(results: dict, out_dir: Path, cancel=None) -> list:
                out / "quintic_desired_compensation_ard_error.png", w)
         if qba is not None:
             fig, ax = _panel("Polynomial with ARD: position error, backstepping (16) vs desired "
-                             "compensation", "position error [um]")
+                             "compensation", "position error [um]", w)
             ax.plot(qba.t, qba.error * 1e6, lw=0.7, label="backstepping (16)")
             ax.plot(qda.t, qda.error * 1e6, lw=0.7, label="desired compensation")
             ax.legend(fontsize=8, loc="upper right")

@@ -76,12 +76,15 @@ def sensitivity_study(plant, model, results: dict, quick: bool = False) -> dict:
 
 def write_bode(path: Path, plant, written: list) -> None:
     """Magnitude of the sampled sensitivities e / n_v, e / n_a, e / n_y for the three laws."""
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     dt = 1e-3
     f = np.logspace(-1, math.log10(0.5 / dt), 400)  # [Hz], up to Nyquist
     z = np.exp(2j * math.pi * f * dt)
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.8))
+    fig = Figure(figsize=(12, 3.8))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 3)
     titles = ("velocity-estimate error -> position error [m per m/s]",
               "acceleration-estimate error -> position error [m per m/s$^2$]",
               "position noise -> position error [m per m]")
@@ -101,5 +104,4 @@ def write_bode(path: Path, plant, written: list) -> None:
                  " mm, sampled at 1 kHz (ehservo.analysis.error_sensitivity)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     written.append(path)
