@@ -187,7 +187,7 @@ def _stiffness(law, y):
     return rest_q0(law, y) / g3
 
 
-def study(plant=None, *, y_hold=0.05, seed=0, quick=False, simulate_runs=True):
+def study(plant=None, *, y_hold=0.05, seed=0, quick=False, simulate_runs=True, sim=None):
     """The paper's static errors explained from datasheet imperfections (no fitting).
 
     Parameters
@@ -197,6 +197,8 @@ def study(plant=None, *, y_hold=0.05, seed=0, quick=False, simulate_runs=True):
     seed : int, noise seed of the check runs. quick : shorter check runs.
     simulate_runs : bool, also simulate the polynomial on ``BenchParams.typical_bench()``
         with both laws fed by the ARD and compare with the predictions.
+    sim : callable or None, called for :func:`ehservo.simulate` (None: simulate itself;
+        ``ehservo paper``: a :class:`~ehservo.experiments._runs.RunCache`).
 
     Returns
     -------
@@ -278,7 +280,8 @@ def study(plant=None, *, y_hold=0.05, seed=0, quick=False, simulate_runs=True):
         tr = paper_trajectories(quick)["quintic"]
         runs = {}
         for exp in EXPERIMENTS:  # every headline experiment, on the typical bench
-            r = run_experiment(exp, seed=seed, quick=quick, plant_params=typ)
+            r = run_experiment(exp, seed=seed, quick=quick, plant_params=typ,
+                               **({} if sim is None else {"sim": sim}))
             runs[exp.id] = {k: r.metrics[k] for k in ("mean_abs_error_m", "max_abs_error_m",
                                                       "static_error_m", "diverged")}
             if exp.trajectory == "quintic" and exp.differentiator == "ard":

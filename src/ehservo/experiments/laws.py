@@ -36,7 +36,7 @@ def _id(traj, law, diff):
     return f"{traj}-{law.replace('_', '-')}-{diff}"
 
 
-def _grid(bench, seed, quick):
+def _grid(bench, seed, quick, sim=simulate):
     """Every law with every estimate, by name: ``"auto"`` as ``simulate`` runs it (its bank
     restricted to the filters that keep the law's linearised loop stable,
     :mod:`ehservo.simulation.loop_safe`; the bank and the members are cached)."""
@@ -45,7 +45,7 @@ def _grid(bench, seed, quick):
     for law in GRID_LAWS:
         for diff in GRID_DIFFERENTIATORS:
             for name, traj in tr.items():
-                m = simulate(traj, law, diff, seed=seed, plant_params=bench).metrics
+                m = sim(traj, law, diff, seed=seed, plant_params=bench).metrics
                 out[_id(name, law, diff)] = {k: m[k] for k in _KEYS}
     return out
 
@@ -113,7 +113,7 @@ def _poles(design, w_c):
     return p
 
 
-def law_study(seed: int = 0, quick: bool = False) -> dict:
+def law_study(seed: int = 0, quick: bool = False, *, sim=simulate) -> dict:
     """Run the grid, the margins and the fits; returns plain data for metrics.json.
 
     Parameters
@@ -122,6 +122,9 @@ def law_study(seed: int = 0, quick: bool = False) -> dict:
         Sensor-noise seed.
     quick : bool
         Shortened trajectories (as ``ehservo paper --quick``).
+    sim : callable
+        Called for :func:`ehservo.simulate` in the grid (``ehservo paper``: a
+        :class:`~ehservo.experiments._runs.RunCache`, runs shared with the other studies).
 
     Returns
     -------
@@ -130,8 +133,8 @@ def law_study(seed: int = 0, quick: bool = False) -> dict:
         sine mean errors with each estimate and their largest ratio; ``margins``: per law,
         delay 0 and 1 at mid-stroke; ``fits``: the fit-one-predict-two results.
     """
-    grids = {"ideal": _grid(BenchParams(), seed, quick),
-             "typical": _grid(BenchParams.typical_bench(), seed, quick)}
+    grids = {"ideal": _grid(BenchParams(), seed, quick, sim),
+             "typical": _grid(BenchParams.typical_bench(), seed, quick, sim)}
     diff = {}
     for bench, g in grids.items():
         for law in GRID_LAWS:

@@ -21,6 +21,7 @@ measured.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -76,7 +77,15 @@ EXPERIMENTS = tuple(
 
 
 def paper_trajectories(quick: bool = False) -> dict:
-    """The two trajectories and their durations [s]; ``quick`` shortens the sine run."""
+    """The two trajectories and their durations [s]; ``quick`` shortens the sine run.
+
+    A new dict each call, of the same two trajectory objects per ``quick`` (which
+    :class:`~ehservo.experiments._runs.RunCache` recognises)."""
+    return dict(_paper_trajectories(bool(quick)))
+
+
+@functools.cache
+def _paper_trajectories(quick: bool) -> dict:
     sine = Sine(SINE_AMPLITUDE, SINE_FREQUENCY, phase=-math.pi / 2,
                 duration=(3.0 if quick else 10.0))
     quintic = HoldMoveHold(QUINTIC_DISTANCE, QUINTIC_DURATION, hold_before=QUINTIC_HOLD_BEFORE,
@@ -99,11 +108,14 @@ def trajectory_config(quick: bool = False) -> dict:
     }
 
 
-def run_experiment(exp: Experiment, *, seed: int = 0, quick: bool = False, **overrides):
+def run_experiment(exp: Experiment, *, seed: int = 0, quick: bool = False, sim=simulate,
+                   **overrides):
     """Simulate one experiment; returns its :class:`~ehservo.simulation.SimulationResult`.
 
-    ``overrides`` go to :func:`ehservo.simulation.simulate` (e.g. ``plant_params``).
+    ``overrides`` go to :func:`ehservo.simulation.simulate` (e.g. ``plant_params``);
+    ``sim`` is the function called in its place (``ehservo paper``: a
+    :class:`~ehservo.experiments._runs.RunCache`).
     """
     traj = paper_trajectories(quick)[exp.trajectory]
-    return simulate(traj, controller=exp.controller, differentiator=exp.differentiator,
+    return sim(traj, controller=exp.controller, differentiator=exp.differentiator,
                     seed=seed, **overrides)

@@ -13,6 +13,7 @@ from threadpoolctl import threadpool_limits
 from ..control import LinearStateFeedback, design_params
 from ..io.atomic import atomic_output_dir, check_output_dir
 from ..plant import BenchParams, linearize
+from ._runs import RunCache
 from .band import band_lines, run_bands, write_bands_json
 from .discussion import discussion, linear_sine_error_prediction
 from .imperfections import study as imperfection_study
@@ -75,6 +76,7 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
 
 def _reproduce(final: Path, seed, quick, progress, command, band) -> dict:
     plant = BenchParams()
+    sim = RunCache()  # a run that several studies need is simulated once
     results, metrics = {}, {}
     t0 = time.perf_counter()
     total = len(EXPERIMENTS)
@@ -87,7 +89,7 @@ def _reproduce(final: Path, seed, quick, progress, command, band) -> dict:
     for i, exp in enumerate(EXPERIMENTS):
         if progress:
             progress(i, total, exp.id)
-        r = run_experiment(exp, seed=seed, quick=quick, plant_params=plant)
+        r = run_experiment(exp, seed=seed, quick=quick, plant_params=plant, sim=sim)
         results[exp.id] = r
         metrics[exp.id] = r.metrics
     with atomic_output_dir(final, members=OUTPUT_SET, what="out_dir") as out:
@@ -98,9 +100,11 @@ def _reproduce(final: Path, seed, quick, progress, command, band) -> dict:
         fig_job = _start(_figures, name="ehservo-figures", out=out, results=results,
                          plant=plant, quick=quick, cancel=cancel)
         try:
-            studies = run_studies(plant, seed=seed, quick=quick)
-            studies["imperfections"] = imperfection_study(plant, seed=seed, quick=quick)
-            studies["laws"] = law_study(seed=seed, quick=quick)  # issue 18: every law/estimate
+            studies = run_studies(plant, seed=seed, quick=quick, sim=sim)
+            studies["imperfections"] = imperfection_study(plant, seed=seed, quick=quick,
+                                                          sim=sim)
+            # issue 18: every law with every estimate
+            studies["laws"] = law_study(seed=seed, quick=quick, sim=sim)
             seconds = time.perf_counter() - t0
             if progress:
                 progress(total, total, "figures")

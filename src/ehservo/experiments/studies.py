@@ -44,16 +44,20 @@ def _row(m):
                               "u_total_variation_per_s", "diverged")}
 
 
-def run_studies(plant, seed: int = 0, quick: bool = False, n_seeds: int = 5) -> dict:
-    """Run the side studies on ``plant`` (BenchParams); returns nested dicts of metrics."""
+def run_studies(plant, seed: int = 0, quick: bool = False, n_seeds: int = 5, *,
+                sim=simulate) -> dict:
+    """Run the side studies on ``plant`` (BenchParams); returns nested dicts of metrics.
+
+    ``sim``: the function called for :func:`ehservo.simulate` (``ehservo paper``: a
+    :class:`~ehservo.experiments._runs.RunCache`, runs shared with the other studies).
+    """
     tr = paper_trajectories(quick)
     design = design_params(plant)
     out: dict = {"seeds": {}, "gains": {}, "mismatch": {}}
     seeds = range(seed, seed + n_seeds)
     for ctrl in LAWS:
-        sm = [simulate(tr["sine"], ctrl, "ard", seed=s, plant_params=plant).metrics
-              for s in seeds]
-        qm = [simulate(tr["quintic"], ctrl, "ard", seed=s, plant_params=plant).metrics
+        sm = [sim(tr["sine"], ctrl, "ard", seed=s, plant_params=plant).metrics for s in seeds]
+        qm = [sim(tr["quintic"], ctrl, "ard", seed=s, plant_params=plant).metrics
               for s in seeds]
         out["seeds"][ctrl] = {
             "sine mean_abs_error_m": [m["mean_abs_error_m"] for m in sm],
@@ -73,7 +77,7 @@ def run_studies(plant, seed: int = 0, quick: bool = False, n_seeds: int = 5) -> 
     for case, ov in MISMATCH_CASES.items():
         model = replace(design, **ov(plant))
         for ctrl in LAWS:
-            out["mismatch"][f"{ctrl}, {case}"] = _row(simulate(
+            out["mismatch"][f"{ctrl}, {case}"] = _row(sim(
                 tr["sine"], ctrl, "ard", seed=seed, plant_params=plant,
                 model_params=model).metrics)
     return out
