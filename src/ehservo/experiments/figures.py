@@ -20,11 +20,13 @@ class _Panels:
     about 60: its axes, ticks and grid lines are built once. Between panels the data lines
     and the legend are removed, and the colour cycle, the data limits, the autoscaling and
     the subplot parameters are reset, so each panel is laid out and drawn as on a new figure.
-    Agg directly (``matplotlib.figure.Figure``), without pyplot's figure manager.
+    Agg directly (``matplotlib.figure.Figure``), without pyplot's figure manager. The figure
+    is made at the PNGs' 110 dpi, so the layout and the drawing share their text metrics
+    (about 0.4 s less; the axes land within a pixel or two of a layout made at 100 dpi).
     """
 
     def __init__(self):
-        self.fig = Figure(figsize=(8, 3.6))
+        self.fig = Figure(figsize=(8, 3.6), dpi=110)
         FigureCanvasAgg(self.fig)
         self.ax = self.fig.subplots()
         self._params = {k: getattr(self.fig.subplotpars, k)
