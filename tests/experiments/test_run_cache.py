@@ -41,3 +41,16 @@ def test_paper_trajectories_are_shared_objects_in_new_dicts():
     a, b = paper_trajectories(), paper_trajectories()
     assert a is not b and a["sine"] is b["sine"] and a["quintic"] is b["quintic"]
     assert paper_trajectories(quick=True)["sine"] is not a["sine"]
+
+
+def test_the_command_raises_the_gc_threshold_only_while_it_runs():
+    import gc
+    import sys
+
+    import ehservo.experiments.reproduce  # noqa: F401 - the module, not the function
+
+    mod = sys.modules["ehservo.experiments.reproduce"]
+    before = gc.get_threshold()
+    with mod._fewer_collections(gen0=before[0] + 5000):
+        assert gc.get_threshold() == (before[0] + 5000, *before[1:])
+    assert gc.get_threshold() == before

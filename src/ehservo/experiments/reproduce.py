@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
+import gc
 import threading
 import time
 from pathlib import Path
@@ -70,8 +72,23 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
     check_output_dir(final, what="out_dir")  # refuse an unusable folder before simulating
     # OpenBLAS's worker threads only spin here (the matrices are 6 x 6 to 4000 x 6): about
     # 1.5 s of CPU taken from this call's own threads on 2 cores, for the same results
-    with threadpool_limits(limits=1, user_api="blas"):
+    with threadpool_limits(limits=1, user_api="blas"), _fewer_collections():
         return _reproduce(final, seed, quick, progress, command, band)
+
+
+@contextlib.contextmanager
+def _fewer_collections(gen0: int = 7000):
+    """Python's cyclic garbage collector run less often for the call (its first threshold
+    raised to ``gen0`` allocations, from 700 by default; restored after). Its passes hold
+    the GIL: 0.4-0.7 s of them in an ``ehservo paper``, four of them full passes over the
+    imported modules' objects, against 0.2-0.4 s with this (the figures, python-control and
+    the studies allocate many small objects)."""
+    old = gc.get_threshold()
+    gc.set_threshold(max(old[0], gen0), *old[1:])
+    try:
+        yield
+    finally:
+        gc.set_threshold(*old)
 
 
 def _reproduce(final: Path, seed, quick, progress, command, band) -> dict:
