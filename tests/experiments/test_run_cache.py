@@ -1,5 +1,6 @@
-"""RunCache (ehservo paper's shared runs): a repeated call returns the first call's result,
-equal to a fresh simulate() to the last bit; anything it cannot key is simulated again."""
+"""ehservo paper's shared work: RunCache (a repeated call returns the first call's result,
+equal to a fresh simulate() to the last bit; anything it cannot key is simulated again), the
+shared paper trajectories, and the GC threshold raised only during the command."""
 
 import numpy as np
 
