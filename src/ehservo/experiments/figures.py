@@ -7,32 +7,86 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 __all__ = ["FiguresCancelled", "write_figures"]
 
 
+class _Panels:
+    """One figure of 8 x 3.6 in with one axes, reused for every time-series panel.
+
+    A new figure per panel costs about 95 ms of CPU (under the GIL) where a reused one costs
+    about 60: its axes, ticks and grid lines are built once. Between panels the data lines
+    and the legend are removed, and the colour cycle, the data limits, the autoscaling and
+    the subplot parameters are reset, so each panel is laid out and drawn as on a new figure.
+    Agg directly (``matplotlib.figure.Figure``), without pyplot's figure manager. The figure
+    is made at the PNGs' 110 dpi, so the layout and the drawing share their text metrics
+    (about 0.4 s less; the axes land within a pixel or two of a layout made at 100 dpi).
+    """
+
+    def __init__(self):
+        self.fig = Figure(figsize=(8, 3.6), dpi=110)
+        FigureCanvasAgg(self.fig)
+        self.ax = self.fig.subplots()
+        self._params = {k: getattr(self.fig.subplotpars, k)
+                        for k in ("left", "right", "bottom", "top", "wspace", "hspace")}
+        self.ax.set_xlabel("time [s]")
+        self.ax.grid(alpha=0.3)
+
+    def new(self, title, ylabel):
+        self.ax.set_title(title, fontsize=10)
+        self.ax.set_ylabel(ylabel)
+        return self.fig, self.ax
+
+    def save(self, path: Path):
+        fig, ax = self.fig, self.ax
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        legend = ax.get_legend()
+        for artist in [*ax.lines, *([legend] if legend is not None else [])]:
+            artist.remove()
+        ax.set_prop_cycle(None)
+        ax.relim()
+        ax.set_autoscale_on(True)
+        fig.subplots_adjust(**self._params)
+
+
+#: time bins of :func:`_bin_extremes`: the panels' width in pixels at 110 dpi (8 in)
+_BINS = 880
+
+
+def _bin_extremes(t, y, bins=_BINS):
+    """``(t, y)`` reduced, for drawing only, to the first, smallest, largest and last sample
+    of each of ``bins`` equal runs of samples (about one per pixel column of a panel): the
+    line drawn covers the same pixels with a quarter of the segments or fewer. Unchanged
+    when short or not all finite."""
+    y = np.asarray(y)
+    n = len(y)
+    k = -(-n // bins)  # samples per bin
+    if k < 8 or not np.all(np.isfinite(y)):
+        return t, y
+    m = -(-n // k)
+    pad = np.concatenate([y, np.full(m * k - n, y[-1])]).reshape(m, k)
+    base = np.arange(m) * k
+    keep = np.concatenate([base, np.minimum(base + k - 1, n - 1),
+                           base + pad.argmin(axis=1), base + pad.argmax(axis=1)])
+    keep = np.unique(np.minimum(keep, n - 1))
+    return np.asarray(t)[keep], y[keep]
+
+
 def _save(fig, path: Path, written: list):
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    written.panels.save(path)
     written.append(path)
 
 
-def _panel(title, ylabel):
-    fig, ax = plt.subplots(figsize=(8, 3.6))
-    ax.set_title(title, fontsize=10)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(ylabel)
-    ax.grid(alpha=0.3)
-    return fig, ax
+def _panel(title, ylabel, written):
+    return written.panels.new(title, ylabel)
 
 
 def _position(r, title, path, written):
-    fig, ax = _panel(title, "position [mm]")
+    fig, ax = _panel(title, "position [mm]", written)
     ax.plot(r.t, r.y_ref * 1e3, "k--", lw=1, label="desired position")
     ax.plot(r.t, r.y * 1e3, lw=0.9, label="position")
     ax.legend(fontsize=8)
@@ -40,17 +94,18 @@ def _position(r, title, path, written):
 
 
 def _error(r, title, path, written):
-    fig, ax = _panel(title, "position error [mm]")
+    fig, ax = _panel(title, "position error [mm]", written)
     ax.plot(r.t, r.error * 1e3, lw=0.8)
     _save(fig, path, written)
 
 
 def _estimates(runs, true_run, key, title, ylabel, path, written, ref=None, ylim=None):
-    fig, ax = _panel(title, ylabel)
+    fig, ax = _panel(title, ylabel, written)
     # the simulated true value first, in grey (in closed loop it carries the hydraulic
     # mode's ringing), then the estimates, then the desired value (as in the paper's figures)
-    ax.plot(true_run.t, getattr(true_run, key) * 1e3, color="0.6", lw=0.5, alpha=0.35,
-            label="true (simulation, with the hydraulic mode's ringing)", zorder=1)
+    # (its thousands of full-height strokes drawn once per pixel column: 4x faster to draw)
+    ax.plot(*_bin_extremes(true_run.t, getattr(true_run, key) * 1e3), color="0.6", lw=0.5,
+            alpha=0.35, label="true (simulation, with the hydraulic mode's ringing)", zorder=1)
     for label, r in runs:
         ax.plot(r.t, getattr(r, key + "_hat") * 1e3, lw=0.6, label=f"estimated, {label}",
                 alpha=0.6 if label.startswith("classic") else 1.0, zorder=2)
@@ -59,8 +114,6 @@ def _estimates(runs, true_run, key, title, ylabel, path, written, ref=None, ylim
     if ylim is None and key == "a":
         # scale to the estimates and the reference; the true acceleration's hydraulic ringing
         # (lightly damped 285 Hz mode) would otherwise flatten everything: it is clipped
-        import numpy as np
-
         top = max([float(np.percentile(np.abs(r.a_hat), 99.9)) for _, r in runs]
                   + [float(np.abs(desired).max())]) * 1.3e3
         ylim = (-top, top)
@@ -71,7 +124,7 @@ def _estimates(runs, true_run, key, title, ylabel, path, written, ref=None, ylim
 
 
 def _inputs(runs, title, path, written):
-    fig, ax = _panel(title, "valve input u [-]")
+    fig, ax = _panel(title, "valve input u [-]", written)
     for label, r in runs:
         ax.plot(r.t, r.u, lw=0.6, label=label, alpha=0.6 if label.startswith("classic") else 1)
     ax.legend(fontsize=8, loc="upper right")
@@ -90,6 +143,7 @@ class _Written(list):
     def __init__(self, cancel):
         super().__init__()
         self._cancel = cancel
+        self.panels = _Panels()
 
     def append(self, path):
         super().append(path)
@@ -185,7 +239,7 @@ def write_figures(results: dict, out_dir: Path, cancel=None) -> list:
                out / "quintic_desired_compensation_ard_error.png", w)
         if qba is not None:
             fig, ax = _panel("Polynomial with ARD: position error, backstepping (16) vs desired "
-                             "compensation", "position error [um]")
+                             "compensation", "position error [um]", w)
             ax.plot(qba.t, qba.error * 1e6, lw=0.7, label="backstepping (16)")
             ax.plot(qda.t, qda.error * 1e6, lw=0.7, label="desired compensation")
             ax.legend(fontsize=8, loc="upper right")

@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
+import gc
 import threading
 import time
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..control import LinearStateFeedback, design_params
 from ..io.atomic import atomic_output_dir, check_output_dir
 from ..plant import BenchParams, linearize
+from ._runs import RunCache
 from .band import band_lines, run_bands, write_bands_json
 from .discussion import discussion, linear_sine_error_prediction
 from .imperfections import study as imperfection_study
@@ -66,7 +70,30 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
     """
     final = Path(out_dir)
     check_output_dir(final, what="out_dir")  # refuse an unusable folder before simulating
+    # OpenBLAS's worker threads only spin here (the matrices are 6 x 6 to 4000 x 6): about
+    # 1.5 s of CPU taken from this call's own threads on 2 cores, for the same results
+    with threadpool_limits(limits=1, user_api="blas"), _fewer_collections():
+        return _reproduce(final, seed, quick, progress, command, band)
+
+
+@contextlib.contextmanager
+def _fewer_collections(gen0: int = 7000):
+    """Python's cyclic garbage collector run less often for the call (its first threshold
+    raised to ``gen0`` allocations, from 700 by default; restored after). Its passes hold
+    the GIL: 0.4-0.7 s of them in an ``ehservo paper``, four of them full passes over the
+    imported modules' objects, against 0.2-0.4 s with this (the figures, python-control and
+    the studies allocate many small objects)."""
+    old = gc.get_threshold()
+    gc.set_threshold(max(old[0], gen0), *old[1:])
+    try:
+        yield
+    finally:
+        gc.set_threshold(*old)
+
+
+def _reproduce(final: Path, seed, quick, progress, command, band) -> dict:
     plant = BenchParams()
+    sim = RunCache()  # a run that several studies need is simulated once
     results, metrics = {}, {}
     t0 = time.perf_counter()
     total = len(EXPERIMENTS)
@@ -79,7 +106,7 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
     for i, exp in enumerate(EXPERIMENTS):
         if progress:
             progress(i, total, exp.id)
-        r = run_experiment(exp, seed=seed, quick=quick, plant_params=plant)
+        r = run_experiment(exp, seed=seed, quick=quick, plant_params=plant, sim=sim)
         results[exp.id] = r
         metrics[exp.id] = r.metrics
     with atomic_output_dir(final, members=OUTPUT_SET, what="out_dir") as out:
@@ -90,9 +117,11 @@ def reproduce(out_dir="results", seed: int = 0, quick: bool = False, progress=No
         fig_job = _start(_figures, name="ehservo-figures", out=out, results=results,
                          plant=plant, quick=quick, cancel=cancel)
         try:
-            studies = run_studies(plant, seed=seed, quick=quick)
-            studies["imperfections"] = imperfection_study(plant, seed=seed, quick=quick)
-            studies["laws"] = law_study(seed=seed, quick=quick)  # issue 18: every law/estimate
+            studies = run_studies(plant, seed=seed, quick=quick, sim=sim)
+            studies["imperfections"] = imperfection_study(plant, seed=seed, quick=quick,
+                                                          sim=sim)
+            # issue 18: every law with every estimate
+            studies["laws"] = law_study(seed=seed, quick=quick, sim=sim)
             seconds = time.perf_counter() - t0
             if progress:
                 progress(total, total, "figures")
