@@ -30,7 +30,6 @@ import multiprocessing
 import os
 import signal
 import sys
-import threading
 import warnings
 
 __all__ = ["PROCESSES", "ForkClient", "ThreadClient", "as_completed_for", "local_client",
@@ -118,135 +117,52 @@ def _warm_kernels():
 
 
 class ForkClient(ThreadClient):
-    """A pool of worker processes forked from this one (``concurrent.futures``'
+    """A pool of ``workers`` processes forked from this one (``concurrent.futures``'
     ProcessPoolExecutor with the ``fork`` start method), with the methods of
     ``distributed.Client`` that a sweep uses. The workers are forked at the first
     ``submit``, after this process has loaded the compiled kernel.
 
-    With ``in_parent=True`` this process is one of the ``workers``: ``workers - 1`` are
-    forked, and a thread of this process takes the tasks from the end of the queue (the
-    small last batches) that no worker has started, while the workers take them from the
-    front. That saves a fork and a cold worker (about 10 ms, a twentieth of a 100-run
-    sweep on 2 cores), and the two ends meet within one batch.
-
-    A worker process that dies (killed, out of memory) fails the batches it had not
-    finished with ``BrokenProcessPool``: the engine makes their runs error rows (not saved;
-    a resume runs them again). A run that kills this process (in the parent's share) ends
-    the sweep, as with :class:`ThreadClient`; the finished part files stay.
+    A worker that dies (killed, out of memory) fails the batches not finished with
+    ``BrokenProcessPool``: the engine makes their runs error rows (not saved; a resume runs
+    them again).
 
     Parameters
     ----------
     workers : int or None
-        Workers, >= 1 (default: the CPU count).
-    in_parent : bool
-        This process is one of the workers (keyword only).
+        Processes, >= 1 (default: the CPU count).
     """
-
-    def __init__(self, workers=None, *, in_parent=False):
-        self.in_parent = bool(in_parent)
-        super().__init__(workers)
 
     def _make_pool(self):
         self._futures = []
-        self._items = []  # [proxy, pool future, fn, args, kwargs, taken] of in_parent tasks
-        self._lock = threading.Condition()
-        self._thief = None
-        self._closed = False
         return None  # forked at the first submit
 
-    def _fork(self):
-        _warm_kernels()
-        n = max(self.n_workers - self.in_parent, 1)
-        self._pool = concurrent.futures.ProcessPoolExecutor(
-            max_workers=n, mp_context=multiprocessing.get_context("fork"),
-            initializer=_worker_init)
-
     def submit(self, fn, *args, pure=False, **kwargs):  # noqa: ARG002 - Client's signature
-        """Run ``fn(*args, **kwargs)`` in a worker process (arguments and result pickled),
-        or in this process's worker thread (``in_parent``); returns a
-        ``concurrent.futures.Future``."""
-        first = self._pool is None
-        if first:
-            self._fork()
-        with warnings.catch_warnings():
-            # Python >= 3.12 warns when a process with threads forks; the workers run
-            # only the sweep's own numeric code, no lock of another thread
-            warnings.simplefilter("ignore", DeprecationWarning)
-            fut = self._pool.submit(_in_worker_thread, fn, args, kwargs)  # the first forks
-        if not self.in_parent:
-            self._futures.append(fut)
-            return fut
-        proxy = concurrent.futures.Future()
-        item = [proxy, fut, fn, args, kwargs, False]
-        fut.add_done_callback(lambda f, item=item: _relay(f, item))
-        self._futures.append(proxy)
-        with self._lock:
-            self._items.append(item)
-            self._lock.notify()
-        if first:  # after the fork: the workers have no copy of this thread
-            self._thief = threading.Thread(target=self._steal, name="ehservo-sweep-parent",
-                                           daemon=True)
-            self._thief.start()
-        return proxy
-
-    def _steal(self):
-        """The parent's worker: the last task no worker has started, run here."""
-        while True:
-            with self._lock:
-                item = None
-                while item is None and not self._closed:
-                    while self._items and item is None:
-                        cand = self._items.pop()
-                        cand[5] = True  # taken: a cancelled pool future is not relayed
-                        if cand[1].cancel():
-                            item = cand
-                        else:
-                            cand[5] = False
-                    if item is None:
-                        self._lock.wait()
-                if item is None:
-                    return
-            proxy, _, fn, args, kwargs, _ = item
-            if not proxy.set_running_or_notify_cancel():
-                continue
-            try:
-                proxy.set_result(fn(*args, **kwargs))
-            except BaseException as exc:  # noqa: BLE001 - the task's, as a worker's
-                proxy.set_exception(exc)
+        """Run ``fn(*args, **kwargs)`` in a worker process (arguments and result pickled);
+        returns a ``concurrent.futures.Future``."""
+        if self._pool is None:
+            _warm_kernels()
+            self._pool = concurrent.futures.ProcessPoolExecutor(
+                max_workers=self.n_workers, mp_context=multiprocessing.get_context("fork"),
+                initializer=_worker_init)
+            with warnings.catch_warnings():
+                # Python >= 3.12 warns when a process with threads forks; the workers run
+                # only the sweep's own numeric code, no lock of another thread
+                warnings.simplefilter("ignore", DeprecationWarning)
+                # the first submit forks the workers
+                fut = self._pool.submit(_in_worker_thread, fn, args, kwargs)
+        else:
+            fut = self._pool.submit(_in_worker_thread, fn, args, kwargs)
+        self._futures.append(fut)
+        return fut
 
     def close(self):
         """Cancel the runs not started, wait for the running ones and end the workers
         (idempotent). When every run has finished the workers are told to exit and not
         waited for (their exit, 5-10 ms, overlaps what the caller does next; the pool's
         own thread reaps them)."""
-        if self._pool is None:
-            return
-        done = all(f.done() for f in self._futures)
-        with self._lock:
-            self._closed = True
-            for item in self._items:  # not taken by the parent: cancelled with the pool's
-                item[0].cancel()
-            self._items.clear()
-            self._lock.notify_all()
-        self._pool.shutdown(wait=not done, cancel_futures=True)
-        if self._thief is not None and not done:
-            self._thief.join()
-
-
-def _relay(fut, item):
-    """Copy a pool future's outcome to the task's proxy future (``item``), unless the
-    parent's worker took the task (it cancelled the pool future)."""
-    proxy, taken = item[0], item[5]
-    if taken and fut.cancelled():
-        return
-    if fut.cancelled():
-        proxy.cancel()
-    elif proxy.set_running_or_notify_cancel():
-        exc = fut.exception()
-        if exc is not None:
-            proxy.set_exception(exc)
-        else:
-            proxy.set_result(fut.result())
+        if self._pool is not None:
+            done = all(f.done() for f in self._futures)
+            self._pool.shutdown(wait=not done, cancel_futures=True)
 
 
 def fork_available() -> bool:
