@@ -133,7 +133,6 @@ class ForkClient(ThreadClient):
     """
 
     def _make_pool(self):
-        self._futures = []
         return None  # forked at the first submit
 
     def submit(self, fn, *args, pure=False, **kwargs):  # noqa: ARG002 - Client's signature
@@ -149,20 +148,16 @@ class ForkClient(ThreadClient):
                 # only the sweep's own numeric code, no lock of another thread
                 warnings.simplefilter("ignore", DeprecationWarning)
                 # the first submit forks the workers
-                fut = self._pool.submit(_in_worker_thread, fn, args, kwargs)
-        else:
-            fut = self._pool.submit(_in_worker_thread, fn, args, kwargs)
-        self._futures.append(fut)
-        return fut
+                return self._pool.submit(_in_worker_thread, fn, args, kwargs)
+        return self._pool.submit(_in_worker_thread, fn, args, kwargs)
 
     def close(self):
         """Cancel the runs not started, wait for the running ones and end the workers
-        (idempotent). When every run has finished the workers are told to exit and not
-        waited for (their exit, 5-10 ms, overlaps what the caller does next; the pool's
-        own thread reaps them)."""
+        (idempotent). The workers are waited for even when every run has finished: a
+        pool shut down without waiting makes Python 3.11's exit write to its closed
+        wake-up pipe (``OSError: Bad file descriptor`` printed at exit)."""
         if self._pool is not None:
-            done = all(f.done() for f in self._futures)
-            self._pool.shutdown(wait=not done, cancel_futures=True)
+            self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 def fork_available() -> bool:
