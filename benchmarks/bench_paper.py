@@ -7,7 +7,11 @@ machine inflates least) and ``uptime`` before and after; the target (issue 21) i
 wall on 2 cores. ``--env NAME=VALUE`` (repeatable) sets a variable in the command's
 environment, e.g. ``EHSERVO_LOCAL_POOL=threads``.
 
-    python benchmarks/bench_paper.py [--repeat 3] [--quick]
+    python benchmarks/bench_paper.py [--repeat 3] [--quick] [--compare OTHER_TREE]
+
+``--compare OTHER_TREE`` alternates each run with one of another checkout's sources
+(``PYTHONPATH=OTHER_TREE/src``, e.g. a worktree of main) and prints both medians: the
+machine's speed drifts by 10-20 % over minutes, so two versions are compared run by run.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from __future__ import annotations
 import argparse
 import os
 import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -42,21 +47,33 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="ehservo paper --quick")
     ap.add_argument("--env", action="append", default=[], metavar="NAME=VALUE")
+    ap.add_argument("--compare", metavar="OTHER_TREE", help="alternate with this checkout")
     args = ap.parse_args(argv)
     env = dict(os.environ)
     for item in args.env:
         name, _, value = item.partition("=")
         env[name] = value
+    trees = {"this": env}
+    if args.compare:
+        trees["other"] = {**env, "PYTHONPATH": os.path.join(os.path.abspath(args.compare),
+                                                            "src")}
+    times = {k: [] for k in trees}
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "paper")
         print("load before:", _uptime())
-        _run(out, env, args.quick)  # warm-up: numba's cache, the imports
+        for e in trees.values():
+            _run(out, e, args.quick)  # warm-up: numba's cache, the imports
         for i in range(args.repeat):
-            wall, cpu = _run(out, env, args.quick)
-            print(f"run {i + 1}: {wall:6.2f} s wall, {cpu:6.2f} s CPU "
-                  f"({_uptime().split('load average: ')[-1]})")
+            for name in (list(trees) if i % 2 == 0 else list(trees)[::-1]):
+                wall, cpu = _run(out, trees[name], args.quick)
+                times[name].append((wall, cpu))
+                print(f"run {i + 1} ({name}): {wall:6.2f} s wall, {cpu:6.2f} s CPU "
+                      f"({_uptime().split('load average: ')[-1]})")
         print("load after:", _uptime())
-
+    for name, v in times.items():
+        print(f"{name}: median {statistics.median(w for w, _ in v):.2f} s wall "
+              f"(range {min(w for w, _ in v):.2f}-{max(w for w, _ in v):.2f}), median "
+              f"{statistics.median(c for _, c in v):.2f} s CPU")
 
 if __name__ == "__main__":
     main()
