@@ -59,7 +59,11 @@ from ehservo.plant.params import I_AR, I_BETA, I_M, I_NV, I_R, I_S
 from ..checks import check_fields
 from ..fields import document_fields, quantity
 from .backstepping import _init_model
-from .desired_compensation import desired_compensation_gains, hydraulic_stiffness_nb
+from .desired_compensation import (
+    DC_GAIN_FIELDS,
+    desired_compensation_gains,
+    hydraulic_stiffness_nb,
+)
 from .registry import register_controller
 
 __all__ = ["ARC_ESTIMATES", "ARC_GAINS_LAYOUT", "AdaptiveRobust"]
@@ -240,16 +244,11 @@ class AdaptiveRobust:
     position part has no estimate in it (docs/adaptive-robust.md).
     """
 
-    c1: float = quantity(50.0, unit="1/s", doc="error-system gain of e1", bounds=(0, None),
-                         strict="low")
-    c2: float = quantity(100.0, unit="1/s", doc="error-system gain of e2", bounds=(0, None),
-                         strict="low")
-    c3: float = quantity(100.0, unit="1/s", doc="error-system gain of e3", bounds=(0, None),
-                         strict="low")
-    gamma1: float | None = quantity(None, unit="1/s^2", doc="coupling e1 -> e2'; None gives "
-                                    "c1**2", bounds=(0, None), strict="low", optional=True)
-    eps_g: float = quantity(0.05, unit="-", doc="floor of g3 as a fraction of its "
-                            "balanced-pressure value", bounds=(0, 1), strict="low")
+    c1: float = quantity(**DC_GAIN_FIELDS["c1"])
+    c2: float = quantity(**DC_GAIN_FIELDS["c2"])
+    c3: float = quantity(**DC_GAIN_FIELDS["c3"])
+    gamma1: float | None = quantity(**DC_GAIN_FIELDS["gamma1"])
+    eps_g: float = quantity(**DC_GAIN_FIELDS["eps_g"])
     gamma_R: float = quantity(5000.0, unit="1/s per unit of tau", doc="adaptation rate of "
                               "R_scale (0: fixed)", bounds=(0, None))
     gamma_d: float = quantity(300.0, unit="1/s per unit of tau", doc="adaptation rate of the "

@@ -138,6 +138,22 @@ def desired_compensation_u(yd, vd, ad, jd, y, v, a, p1, p2, pP, pT, gains, pm):
     return min(max(u, -1.0), 1.0)
 
 
+#: the :func:`~ehservo.fields.quantity` declarations (default, unit, meaning, range) of the
+#: gains that DesiredCompensation and AdaptiveRobust (which extends it) share, declared once
+DC_GAIN_FIELDS = {
+    "c1": dict(default=50.0, unit="1/s", doc="error-system gain of e1", bounds=(0, None),
+               strict="low"),
+    "c2": dict(default=100.0, unit="1/s", doc="error-system gain of e2", bounds=(0, None),
+               strict="low"),
+    "c3": dict(default=100.0, unit="1/s", doc="error-system gain of e3", bounds=(0, None),
+               strict="low"),
+    "gamma1": dict(default=None, unit="1/s^2", doc="coupling e1 -> e2'; None gives c1**2",
+                   bounds=(0, None), strict="low", optional=True),
+    "eps_g": dict(default=0.05, unit="-", doc="floor of g3 as a fraction of its "
+                  "balanced-pressure value", bounds=(0, 1), strict="low"),
+}
+
+
 @document_fields
 @dataclass(frozen=True)
 class DesiredCompensation:
@@ -148,16 +164,11 @@ class DesiredCompensation:
     means no integral action (:mod:`ehservo.control.integral`).
     """
 
-    c1: float = quantity(50.0, unit="1/s", doc="error-system gain of e1", bounds=(0, None),
-                         strict="low")
-    c2: float = quantity(100.0, unit="1/s", doc="error-system gain of e2", bounds=(0, None),
-                         strict="low")
-    c3: float = quantity(100.0, unit="1/s", doc="error-system gain of e3", bounds=(0, None),
-                         strict="low")
-    gamma1: float | None = quantity(None, unit="1/s^2", doc="coupling e1 -> e2'; None gives "
-                                    "c1**2", bounds=(0, None), strict="low", optional=True)
-    eps_g: float = quantity(0.05, unit="-", doc="floor of g3 as a fraction of its "
-                            "balanced-pressure value", bounds=(0, 1), strict="low")
+    c1: float = quantity(**DC_GAIN_FIELDS["c1"])
+    c2: float = quantity(**DC_GAIN_FIELDS["c2"])
+    c3: float = quantity(**DC_GAIN_FIELDS["c3"])
+    gamma1: float | None = quantity(**DC_GAIN_FIELDS["gamma1"])
+    eps_g: float = quantity(**DC_GAIN_FIELDS["eps_g"])
     model: BenchParams | None = quantity(None, unit=None, doc="the controller's design "
                                          "model; None gives design_params() of the paper bench",
                                         optional=True, repr=False)

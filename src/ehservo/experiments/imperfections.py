@@ -51,6 +51,7 @@ from ..plant.params import (
     TYPICAL_P_S,
     TYPICAL_Q_C,
 )
+from ..simulation import simulate
 
 __all__ = ["rest_input", "linear_static_error", "backstepping_static_error",
            "desired_compensation_static_error", "rest_q0", "study",
@@ -187,7 +188,8 @@ def _stiffness(law, y):
     return rest_q0(law, y) / g3
 
 
-def study(plant=None, *, y_hold=0.05, seed=0, quick=False, simulate_runs=True, sim=None):
+def study(plant=None, *, y_hold=0.05, seed=0, quick=False, simulate_runs=True,
+          sim=simulate):
     """The paper's static errors explained from datasheet imperfections (no fitting).
 
     Parameters
@@ -197,8 +199,8 @@ def study(plant=None, *, y_hold=0.05, seed=0, quick=False, simulate_runs=True, s
     seed : int, noise seed of the check runs. quick : shorter check runs.
     simulate_runs : bool, also simulate the polynomial on ``BenchParams.typical_bench()``
         with both laws fed by the ARD and compare with the predictions.
-    sim : callable or None, called for :func:`ehservo.simulate` (None: simulate itself;
-        ``ehservo paper``: a :class:`~ehservo.experiments._runs.RunCache`).
+    sim : callable, called for :func:`ehservo.simulate` (``ehservo paper``: a
+        :class:`~ehservo.experiments._runs.RunCache`).
 
     Returns
     -------
@@ -280,8 +282,7 @@ def study(plant=None, *, y_hold=0.05, seed=0, quick=False, simulate_runs=True, s
         tr = paper_trajectories(quick)["quintic"]
         runs = {}
         for exp in EXPERIMENTS:  # every headline experiment, on the typical bench
-            r = run_experiment(exp, seed=seed, quick=quick, plant_params=typ,
-                               **({} if sim is None else {"sim": sim}))
+            r = run_experiment(exp, seed=seed, quick=quick, plant_params=typ, sim=sim)
             runs[exp.id] = {k: r.metrics[k] for k in ("mean_abs_error_m", "max_abs_error_m",
                                                       "static_error_m", "diverged")}
             if exp.trajectory == "quintic" and exp.differentiator == "ard":
