@@ -204,15 +204,32 @@ def test_20_run_sweep_scheduler_of_the_wrong_type_is_a_type_error(tmp_path, bad)
 
 # ---- 9, 10, 11: bounded parsing ----------------------------------------------------------
 
+def least_seconds(fn, *, clock, under, tries=3):
+    """Seconds of ``fn()`` on ``clock`` (time.perf_counter or time.process_time), the least of
+    up to ``tries`` calls: a call is repeated only while it took ``under`` s or more. On these
+    shared 2-core machines another process on the same core inflates even CPU time (one CI run:
+    1.04 s for a parse that takes 0.19 s alone); the least of a few calls is the call's own
+    cost, and a parse that is really slow is slow every time."""
+    took = float("inf")
+    for _ in range(tries):
+        t = clock()
+        fn()
+        took = min(took, clock() - t)
+        if took < under:
+            break
+    return took
+
 def test_9_a_million_combinations_refused_fast_with_the_count_and_the_cap():
     grids = {k: {"grid": [1e9 + i for i in range(100)]} for k in ("beta", "F_C", "R")}
     grids["F_C"] = {"grid": [10.0 + i for i in range(100)]}
     grids["R"] = {"grid": [1e-3 * (1 + i / 1000) for i in range(100)]}
     doc = spec_with(plant=grids)
-    t = time.perf_counter()
-    with pytest.raises(SpecError, match=rf"1000000 combinations.*cap of {MAX_COMBINATIONS}"):
-        load_spec(doc)
-    assert time.perf_counter() - t < 1.0
+
+    def refuse():
+        with pytest.raises(SpecError, match=rf"1000000 combinations.*cap of {MAX_COMBINATIONS}"):
+            load_spec(doc)
+
+    assert least_seconds(refuse, clock=time.perf_counter, under=1.0) < 1.0
     huge = spec_with(plant={k: {"grid": list(range(1, 1001))} for k in ("beta", "F_C", "R")})
     with pytest.raises(SpecError, match="1000000000 combinations"):
         load_spec(huge)
@@ -270,13 +287,18 @@ def test_10_a_billion_runs_refused_with_the_cap(runs, tmp_path):
 def test_11_deep_nesting_and_long_dotted_keys_refused_fast(tmp_path, text):
     f = tmp_path / "s.toml"
     f.write_text(text)
+
+    def refuse():
+        with pytest.raises(SignalFileError, match=str(f)):
+            read_toml(f)
+
+    took = least_seconds(refuse, clock=time.process_time, under=1.0)
     tracemalloc.start()
-    t = time.process_time()
-    with pytest.raises(SignalFileError, match=str(f)):
-        read_toml(f)
-    took = time.process_time() - t
-    peak = tracemalloc.get_traced_memory()[1]
-    tracemalloc.stop()
+    try:
+        refuse()
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
     assert took < 1.0 and peak < 200e6
     r = cli("sweep", f, "--out", tmp_path / "o")
     assert r.exit_code == 2 and "Traceback" not in r.output
@@ -292,7 +314,7 @@ def test_11_a_1mb_toml_of_any_shape_parsed_or_refused_in_1s_and_200mb(tmp_path, 
             "nested": "".join(f"k{i} = " + "[" * 15 + "]" * 15 + "\n" for i in range(n // 40)),
             "dotted": "".join(f"k{i}" + ".a" * 7 + " = 1\n" for i in range(n // 40))}[shape]
     f = tmp_path / "big.toml"
-    # the 1 MB file, and one at the size limit (CPU time: the machine is shared)
+    # the 1 MB file, and one at the size limit (CPU time, least of up to 3: shared cores)
     for size in (n, MAX_TOML_BYTES):
         chunk = text[:size]
         if "\n" in chunk:
@@ -305,13 +327,13 @@ def test_11_a_1mb_toml_of_any_shape_parsed_or_refused_in_1s_and_200mb(tmp_path, 
             except SignalFileError:
                 pass
 
-        t = time.process_time()
-        parse()
-        took = time.process_time() - t
+        took = least_seconds(parse, clock=time.process_time, under=1.0)
         tracemalloc.start()
-        parse()
-        peak = tracemalloc.get_traced_memory()[1]
-        tracemalloc.stop()
+        try:
+            parse()
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
         assert took < 1.0 and peak < 200e6, (shape, size, took, peak)
 
 
