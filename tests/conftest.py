@@ -1,5 +1,11 @@
 """Shared fixtures: a sandbox of the method and controller registries (a test may register
-toy entries or replace one; everything is restored afterwards)."""
+toy entries or replace one; everything is restored afterwards). Under pytest-xdist, numba's
+kernels are compiled once before the workers start (tests/warm_kernels.py)."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -36,3 +42,26 @@ def replace_method(method_registry):
             c_emitter=old.c_emitter)
 
     return _replace
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_sessionstart(session):
+    """In the xdist controller, before its workers start (xdist starts them in its own
+    ``trylast`` sessionstart): compile or load numba's cached kernels in two processes at
+    once, so that the workers and the CLI subprocesses load them instead of each compiling
+    the closed loop (tests/warm_kernels.py). A plain ``pytest`` run compiles lazily as
+    before."""
+    config = session.config
+    if hasattr(config, "workerinput") or config.getoption("dist", default="no") == "no":
+        return
+    script = Path(__file__).with_name("warm_kernels.py")
+    env = dict(os.environ, PYTHONWARNINGS="ignore")
+    procs = [subprocess.Popen([sys.executable, str(script), part], env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+             for part in ("loop", "rest")]
+    for proc in procs:
+        try:
+            proc.wait(timeout=600)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()

@@ -25,7 +25,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg
 
 from ._base import Differentiator, check_positive
 from ._kalman_kernels import KF_HEAD, kalman_run, kalman_step, riccati_gains
@@ -78,7 +77,9 @@ def steady_state(n: int, rho: float):
     F, Q = wiener_model(n, rho)
     H = np.zeros((1, n))
     H[0, 0] = 1.0
-    P = scipy.linalg.solve_discrete_are(F.T, H.T, Q, np.ones((1, 1)))
+    from scipy.linalg import solve_discrete_are  # here: importing scipy.linalg costs 0.2 s
+
+    P = solve_discrete_are(F.T, H.T, Q, np.ones((1, 1)))
     P = 0.5 * (P + P.T)
     s = P[0, 0] + 1.0
     return P[:, 0] / s, s
