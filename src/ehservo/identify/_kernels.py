@@ -9,7 +9,8 @@ import numpy as np
 from numba import njit
 
 from ..plant.hydraulics import spool_accel
-from ..plant.integrate import advance
+from ..plant.integrate import advance_from_constants, substep_constants
+from ..plant.model import rhs_scalar
 
 
 @njit(cache=True, error_model="numpy")
@@ -38,14 +39,18 @@ def spool_run(w, dt, n_sub, p, out):
             vs += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def windows_run(starts, length, x0s, w, dt, n_sub, p, out):
     """Re-simulate the plant over windows: window j starts at tick ``starts[j]`` from the
     state ``x0s[j]`` (6,) and runs ``length`` ticks on the held commands ``w``; ``out[j, i]``
     (y, p1, p2) is the state after ``i + 1`` ticks. Returns False if a state went
-    non-finite (the rest of that window is then NaN)."""
+    non-finite (the rest of that window is then NaN). Each tick is the plant's
+    :func:`~ehservo.plant.advance` (its arithmetic, with the sub-step bound's parameter-only
+    terms computed once); windows are independent, and the GIL is released, so threads may
+    run disjoint sets of windows at once (:meth:`ehservo.identify.shooting.Shooting.simulate`)."""
     ok = True
     x = np.empty(6)
+    sc = substep_constants(dt, p)
     for j in range(starts.shape[0]):
         for c in range(6):
             x[c] = x0s[j, c]
@@ -53,7 +58,9 @@ def windows_run(starts, length, x0s, w, dt, n_sub, p, out):
         bad = False
         for i in range(length):
             if not bad:
-                advance(x, w[k0 + i], dt, n_sub, p)
+                u = w[k0 + i]
+                f0, f1, f2, f3, f4, _f5 = rhs_scalar(x[0], x[1], x[2], x[3], x[4], x[5], u, p)
+                advance_from_constants(x, u, dt, n_sub, p, sc, f0, f1, f2, f3, f4)
                 if not (math.isfinite(x[0]) and math.isfinite(x[2]) and math.isfinite(x[3])):
                     bad = True
                     ok = False

@@ -37,6 +37,7 @@ import math
 from dataclasses import replace
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..plant import SpoolPlay
 from ..plant.integrate import DEFAULT_SUBSTEPS
@@ -94,6 +95,11 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.25, burn_in=0.0, max_nfev=40,
     Returns
     -------
     FitResult
+
+    Notes
+    -----
+    The windows' re-simulations run in one thread per core (the same numbers as in one
+    thread, bit for bit); BLAS is held to one thread during the fit.
     """
     d, dt = read_log(log)
     kn = known_params(known)
@@ -108,6 +114,15 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.25, burn_in=0.0, max_nfev=40,
     B = int(round(burn_in / dt)) if isinstance(burn_in, (int, float)) else -1
     if not 0 <= B < W - 10:
         raise ValueError(f"burn_in must be in [0, window - 10 dt), got {burn_in!r}")
+    # the linear algebra is on small blocks: BLAS threads only spin (measured 1.5 s of CPU
+    # of 10 on the tutorial's log); the re-simulations use the cores instead (run_windows)
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _estimate(d, dt, kn, fit, window, W, B, max_nfev, n_sub)
+
+
+def _estimate(d, dt, kn, fit, window, W, B, max_nfev, n_sub):
+    """:func:`fit` on a checked log ``d`` (its columns, tick ``dt`` [s]) and bench ``kn``;
+    ``W`` and ``B`` the window and burn-in [ticks]."""
     # ---- signals: smoothed state, spool command through the known play --------------------
     ys, v, a = kalman_zero_phase(d["y"], dt, 2)
     sig = {"y": ys, "v": v, "a": a, "p1": lowpass(d["p1"], dt, 150.0),

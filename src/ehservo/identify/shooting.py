@@ -40,6 +40,9 @@ break (:meth:`Shooting.covariance`).
 
 from __future__ import annotations
 
+import os
+import threading
+
 import numpy as np
 
 from ..plant.integrate import stable_substeps
@@ -53,6 +56,49 @@ SCALES = {"R": 1e-7, "null_bias": 1e-3, "K_c0": 1e-13, "beta": 1e9, "F_C": 10.0,
           "F_S": 10.0, "b": 100.0}
 #: the fitted initial state of a window: position, velocity, pressures (columns of x0)
 N_STATE = 4
+#: a re-simulation of at least this many ticks (all windows together) is split over the
+#: cores, one thread per core (each thread costs about 0.1 ms to start; 10 000 ticks take
+#: about 7 ms)
+THREADED_TICKS = 10_000
+
+
+def _cores() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def run_windows(starts, W, x0, w, dt, n_sub, arr, out):
+    """:func:`~ehservo.identify._kernels.windows_run` into ``out`` (n_w, W, 3), the windows
+    split into contiguous blocks run at once in threads when there are at least
+    :data:`THREADED_TICKS` ticks (the kernel releases the GIL; windows are independent, so the
+    numbers are the same as one call's, bit for bit). Threads are started per call, so a
+    process forked later has nothing to inherit."""
+    nw = starts.size
+    k = min(_cores(), nw) if nw * W >= THREADED_TICKS else 1
+    if k <= 1:
+        windows_run(starts, W, x0, w, dt, n_sub, arr, out)
+        return
+    edges = np.linspace(0, nw, k + 1).astype(int)
+    errors = []
+
+    def block(a, b):
+        try:
+            windows_run(starts[a:b], W, x0[a:b], w, dt, n_sub, arr, out[a:b])
+        except BaseException as exc:  # re-raised in the calling thread
+            errors.append(exc)
+
+    threads = [threading.Thread(target=block, args=(edges[i], edges[i + 1]), daemon=True)
+               for i in range(1, k)]
+    for t in threads:
+        t.start()
+    block(edges[0], edges[1])
+    for t in threads:
+        t.join()
+    if errors:
+        raise errors[0]
 
 
 class Shooting:
@@ -112,7 +158,7 @@ class Shooting:
         x0 = xg if s is None else xg + s * self.s_scale
         x0 = np.column_stack([x0, sp[starts, 0], sp[starts, 1]])
         out = np.empty((starts.size, self.W, 3))
-        windows_run(starts, self.W, x0, self.w, self.dt, self.n_sub, arr, out)
+        run_windows(starts, self.W, x0, self.w, self.dt, self.n_sub, arr, out)
         return out
 
     def _spool(self, arr):
