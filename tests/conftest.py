@@ -6,6 +6,7 @@ uses one BLAS thread."""
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -47,27 +48,42 @@ def replace_method(method_registry):
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_sessionstart(session):
-    """In the xdist controller, before its workers start (xdist starts them in its own
-    ``trylast`` sessionstart): one BLAS thread for the workers and their subprocesses, and
-    numba's cached kernels compiled or loaded in two processes at once, so that the workers
-    and the CLI subprocesses load them instead of each compiling the closed loop
-    (tests/warm_kernels.py). A plain ``pytest`` run is left as it was. Measured on a fresh
-    clone's cold cache, this machine: 5 min 15 s -> 4 min 17 s for the suite (the BLAS
-    threads' spinning took 90 s of CPU)."""
+    """In the xdist controller, before its workers start (xdist registers its ``dsession``
+    plugin exactly when it will start workers, and starts them in that plugin's ``trylast``
+    sessionstart): one BLAS thread for the workers and their subprocesses, and numba's cached
+    kernels compiled or loaded in two processes at once, so that the workers and the CLI
+    subprocesses load them instead of each compiling the closed loop
+    (tests/warm_kernels.py). A run without workers is left as it was. What each change
+    saved is in CHANGELOG.md ("Speed, fourth pass")."""
     config = session.config
-    if hasattr(config, "workerinput") or config.getoption("dist", default="no") == "no":
+    if not config.pluginmanager.hasplugin("dsession"):
         return
     # one BLAS thread per worker (and per subprocess a test starts): the workers already fill
     # the cores, and OpenBLAS's extra threads only spin between calls
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     script = Path(__file__).with_name("warm_kernels.py")
     env = dict(os.environ, PYTHONWARNINGS="ignore")
-    procs = [subprocess.Popen([sys.executable, str(script), part], env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-             for part in ("loop", "rest")]
-    for proc in procs:
+    procs = {part: subprocess.Popen([sys.executable, str(script), part], env=env,
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                    text=True)
+             for part in ("loop", "rest")}
+    deadline = time.monotonic() + 600.0
+    failed = []
+    for part, proc in procs.items():
         try:
-            proc.wait(timeout=600)
+            _, err = proc.communicate(timeout=max(deadline - time.monotonic(), 0.1))
         except subprocess.TimeoutExpired:
             proc.kill()
-            proc.wait()
+            proc.communicate()
+            failed.append(f"{part}: timed out")
+            continue
+        if proc.returncode != 0:
+            last = err.strip().splitlines()[-1:] or ["(no message)"]
+            failed.append(f"{part}: exit {proc.returncode}: {last[0]}")
+    if failed:  # the kernels then compile in the tests that need them; the tests decide
+        reporter = config.pluginmanager.getplugin("terminalreporter")
+        line = "tests/warm_kernels.py failed (" + "; ".join(failed) + ")"
+        if reporter is not None:
+            reporter.write_line(f"warning: {line}", yellow=True)
+        else:
+            print(f"warning: {line}", file=sys.stderr)

@@ -205,11 +205,12 @@ def test_20_run_sweep_scheduler_of_the_wrong_type_is_a_type_error(tmp_path, bad)
 # ---- 9, 10, 11: bounded parsing ----------------------------------------------------------
 
 def least_seconds(fn, *, clock, under, tries=3):
-    """Seconds of ``fn()`` on ``clock`` (time.perf_counter or time.process_time), the least of
-    up to ``tries`` calls: a call is repeated only while it took ``under`` s or more. On these
-    shared 2-core machines another process on the same core inflates even CPU time (one CI run:
-    1.04 s for a parse that takes 0.19 s alone); the least of a few calls is the call's own
-    cost, and a parse that is really slow is slow every time."""
+    """Seconds of ``fn()`` on ``clock`` (time.perf_counter, or time.thread_time: this thread's
+    CPU, not that of the process's other threads such as OpenBLAS's spinning ones), the
+    least of up to ``tries`` calls: a call is repeated only while it took ``under`` s or more.
+    On these shared 2-core machines a process on the same core still inflates CPU time (one
+    CI run: 1.04 s of process CPU for a parse that takes 0.19 s alone); the least of a few
+    calls is the call's own cost, and a parse that is really slow is slow every time."""
     took = float("inf")
     for _ in range(tries):
         t = clock()
@@ -218,6 +219,7 @@ def least_seconds(fn, *, clock, under, tries=3):
         if took < under:
             break
     return took
+
 
 def test_9_a_million_combinations_refused_fast_with_the_count_and_the_cap():
     grids = {k: {"grid": [1e9 + i for i in range(100)]} for k in ("beta", "F_C", "R")}
@@ -292,7 +294,7 @@ def test_11_deep_nesting_and_long_dotted_keys_refused_fast(tmp_path, text):
         with pytest.raises(SignalFileError, match=str(f)):
             read_toml(f)
 
-    took = least_seconds(refuse, clock=time.process_time, under=1.0)
+    took = least_seconds(refuse, clock=time.thread_time, under=1.0)
     tracemalloc.start()
     try:
         refuse()
@@ -314,7 +316,7 @@ def test_11_a_1mb_toml_of_any_shape_parsed_or_refused_in_1s_and_200mb(tmp_path, 
             "nested": "".join(f"k{i} = " + "[" * 15 + "]" * 15 + "\n" for i in range(n // 40)),
             "dotted": "".join(f"k{i}" + ".a" * 7 + " = 1\n" for i in range(n // 40))}[shape]
     f = tmp_path / "big.toml"
-    # the 1 MB file, and one at the size limit (CPU time, least of up to 3: shared cores)
+    # the 1 MB file, and one at the size limit (this thread's CPU, least of up to 3)
     for size in (n, MAX_TOML_BYTES):
         chunk = text[:size]
         if "\n" in chunk:
@@ -327,7 +329,7 @@ def test_11_a_1mb_toml_of_any_shape_parsed_or_refused_in_1s_and_200mb(tmp_path, 
             except SignalFileError:
                 pass
 
-        took = least_seconds(parse, clock=time.process_time, under=1.0)
+        took = least_seconds(parse, clock=time.thread_time, under=1.0)
         tracemalloc.start()
         try:
             parse()

@@ -47,7 +47,7 @@ def windows_run(starts, length, x0s, w, dt, n_sub, p, out):
     non-finite (the rest of that window is then NaN). Each tick is the plant's
     :func:`~ehservo.plant.advance` (its arithmetic, with the sub-step bound's parameter-only
     terms computed once); windows are independent, and the GIL is released, so threads may
-    run disjoint sets of windows at once (:meth:`ehservo.identify.shooting.Shooting.simulate`)."""
+    run disjoint sets of windows at once (:func:`ehservo.identify.shooting.run_windows`)."""
     ok = True
     x = np.empty(6)
     sc = substep_constants(dt, p)

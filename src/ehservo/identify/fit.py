@@ -98,8 +98,10 @@ def fit(log, known=None, fit=FITTABLE, *, window=0.25, burn_in=0.0, max_nfev=40,
 
     Notes
     -----
-    The windows' re-simulations run in one thread per core (the same numbers as in one
-    thread, bit for bit); BLAS is held to one thread during the fit.
+    A re-simulation of at least :data:`ehservo.identify.shooting.THREADED_TICKS` ticks runs
+    in one thread per core (the same numbers as in one thread, bit for bit). BLAS is held to
+    one thread for the process during the fit (threadpoolctl; two fits at once in threads of
+    one process restore each other's limit when they end).
     """
     d, dt = read_log(log)
     kn = known_params(known)

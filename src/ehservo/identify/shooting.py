@@ -70,35 +70,63 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-def run_windows(starts, W, x0, w, dt, n_sub, arr, out):
-    """:func:`~ehservo.identify._kernels.windows_run` into ``out`` (n_w, W, 3), the windows
-    split into contiguous blocks run at once in threads when there are at least
-    :data:`THREADED_TICKS` ticks (the kernel releases the GIL; windows are independent, so the
-    numbers are the same as one call's, bit for bit). Threads are started per call, so a
-    process forked later has nothing to inherit."""
+def run_windows(starts, W, x0, w, dt, n_sub, arr, out) -> bool:
+    """:func:`~ehservo.identify._kernels.windows_run`, the windows split into contiguous
+    blocks run at once in threads, one per core, when there are at least
+    :data:`THREADED_TICKS` ticks in all (the kernel releases the GIL and the windows are
+    independent, so the numbers are one call's, bit for bit). Threads are started per call,
+    so a process forked later has nothing to inherit.
+
+    Parameters
+    ----------
+    starts : numpy.ndarray
+        First tick of each window, shape (n_w,), int.
+    W : int
+        Window length [ticks].
+    x0 : numpy.ndarray
+        Initial state of each window, shape (n_w, 6) (SI, the plant's state order).
+    w : numpy.ndarray
+        Spool commands after the play, shape (N,) [fraction of rated input].
+    dt : float
+        Tick [s].
+    n_sub : int
+        Minimum RK4 sub-steps per tick.
+    arr : numpy.ndarray
+        The bench's parameter array (``BenchParams.to_array()``).
+    out : numpy.ndarray
+        Output, shape (n_w, W, 3): ``y`` [m], ``p1``, ``p2`` [Pa] after each tick.
+
+    Returns
+    -------
+    bool
+        False if a window's state went non-finite (its rest is NaN).
+    """
     nw = starts.size
     k = min(_cores(), nw) if nw * W >= THREADED_TICKS else 1
     if k <= 1:
-        windows_run(starts, W, x0, w, dt, n_sub, arr, out)
-        return
+        return bool(windows_run(starts, W, x0, w, dt, n_sub, arr, out))
     edges = np.linspace(0, nw, k + 1).astype(int)
-    errors = []
+    oks, errors = [], []
 
     def block(a, b):
         try:
-            windows_run(starts[a:b], W, x0[a:b], w, dt, n_sub, arr, out[a:b])
+            oks.append(bool(windows_run(starts[a:b], W, x0[a:b], w, dt, n_sub, arr, out[a:b])))
         except BaseException as exc:  # re-raised in the calling thread
             errors.append(exc)
 
-    threads = [threading.Thread(target=block, args=(edges[i], edges[i + 1]), daemon=True)
-               for i in range(1, k)]
-    for t in threads:
-        t.start()
-    block(edges[0], edges[1])
-    for t in threads:
-        t.join()
+    threads = []
+    try:
+        for i in range(1, k):
+            t = threading.Thread(target=block, args=(edges[i], edges[i + 1]), daemon=True)
+            t.start()
+            threads.append(t)
+        block(edges[0], edges[1])
+    finally:
+        for t in threads:
+            t.join()
     if errors:
         raise errors[0]
+    return all(oks)
 
 
 class Shooting:
