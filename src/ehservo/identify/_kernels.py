@@ -9,8 +9,7 @@ import numpy as np
 from numba import njit
 
 from ..plant.hydraulics import spool_accel
-from ..plant.integrate import advance_from_constants, substep_constants
-from ..plant.model import rhs_scalar
+from ..plant.integrate import advance_constants, substep_constants
 
 
 @njit(cache=True, error_model="numpy")
@@ -45,9 +44,10 @@ def windows_run(starts, length, x0s, w, dt, n_sub, p, out):
     state ``x0s[j]`` (6,) and runs ``length`` ticks on the held commands ``w``; ``out[j, i]``
     (y, p1, p2) is the state after ``i + 1`` ticks. Returns False if a state went
     non-finite (the rest of that window is then NaN). Each tick is the plant's
-    :func:`~ehservo.plant.advance` (its arithmetic, with the sub-step bound's parameter-only
-    terms computed once); windows are independent, and the GIL is released, so threads may
-    run disjoint sets of windows at once (:func:`ehservo.identify.shooting.run_windows`)."""
+    :func:`~ehservo.plant.integrate.advance_constants` (:func:`~ehservo.plant.advance` with
+    the sub-step bound's parameter-only terms computed once); windows are independent, and
+    the GIL is released, so threads may run disjoint sets of windows at once
+    (:func:`ehservo.identify.shooting.run_windows`)."""
     ok = True
     x = np.empty(6)
     sc = substep_constants(dt, p)
@@ -58,9 +58,7 @@ def windows_run(starts, length, x0s, w, dt, n_sub, p, out):
         bad = False
         for i in range(length):
             if not bad:
-                u = w[k0 + i]
-                f0, f1, f2, f3, f4, _f5 = rhs_scalar(x[0], x[1], x[2], x[3], x[4], x[5], u, p)
-                advance_from_constants(x, u, dt, n_sub, p, sc, f0, f1, f2, f3, f4)
+                advance_constants(x, w[k0 + i], dt, n_sub, p, sc)
                 if not (math.isfinite(x[0]) and math.isfinite(x[2]) and math.isfinite(x[3])):
                     bad = True
                     ok = False

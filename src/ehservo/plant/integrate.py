@@ -64,8 +64,9 @@ from .params import (
     I_WV,
 )
 
-__all__ = ["DEFAULT_SUBSTEPS", "FLUSH_BELOW", "MAX_STABLE_SUBSTEPS", "advance", "advance_from",
-           "advance_from_constants", "integrate", "substep_constants"]
+__all__ = ["DEFAULT_SUBSTEPS", "FLUSH_BELOW", "MAX_STABLE_SUBSTEPS", "advance",
+           "advance_constants", "advance_from", "advance_from_constants", "integrate",
+           "substep_constants"]
 
 #: minimum RK4 sub-steps per 1 ms tick (raised per tick by :func:`stable_substeps`)
 DEFAULT_SUBSTEPS = 4
@@ -260,9 +261,38 @@ def advance(x, u, dt, n_sub, p):
         ``[p_min, pP]``; after the tick, components below :data:`FLUSH_BELOW` in magnitude
         are set to 0 (no subnormal arithmetic).
     """
+    return advance_constants(x, u, dt, n_sub, p, substep_constants(dt, p))
+
+
+@njit(cache=True, error_model="numpy")
+def advance_constants(x, u, dt, n_sub, p, c):
+    """:func:`advance` given ``c = substep_constants(dt, p)``, computed once by a caller that
+    steps many ticks with the same ``dt`` and ``p`` (:func:`integrate_nb`, the
+    identification's windows); bit-identical to :func:`advance`.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Shape (6,) float64 state (SI), overwritten with the state at ``t + dt``.
+    u : float
+        Valve input held over the interval (normalised).
+    dt : float
+        Interval [s], the ``dt`` that ``c`` was computed with.
+    n_sub : int
+        Minimum number of RK4 sub-steps (raised by :func:`tick_substeps_from`).
+    p : numpy.ndarray
+        Shape (N_PARAMS,) float64 parameter array.
+    c : tuple of float
+        :func:`substep_constants` of ``(dt, p)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``x``, the same array.
+    """
     f0, f1, f2, f3, f4, _f5 = rhs_scalar(x[X.y], x[X.v], x[X.p1], x[X.p2], x[X.xs], x[X.vs],
                                          u, p)
-    return advance_from(x, u, dt, n_sub, p, f0, f1, f2, f3, f4)
+    return advance_from_constants(x, u, dt, n_sub, p, c, f0, f1, f2, f3, f4)
 
 
 @njit(cache=True, error_model="numpy")
@@ -390,11 +420,12 @@ def integrate_nb(x0, u_seq, dt, n_sub, p, out):
     """
     x = x0.copy()
     w = 0.0  # play output (bench imperfections; identity for the ideal valve)
+    c = substep_constants(dt, p)
     for j in range(x.shape[0]):
         out[0, j] = x[j]
     for k in range(u_seq.shape[0]):
         w = spool_play(u_seq[k], w, p)
-        advance(x, w, dt, n_sub, p)
+        advance_constants(x, w, dt, n_sub, p, c)
         for j in range(x.shape[0]):
             out[k + 1, j] = x[j]
 
