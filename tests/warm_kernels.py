@@ -26,19 +26,20 @@ def loop():
 
 
 def rest():
-    """The differentiators' array kernels (orders 1 and 2) and the identification's."""
+    """The array kernels of every registered differentiator (orders 1 and 2, as far as the
+    method goes) and the identification's."""
     from ehservo.differentiators import differentiate
+    from ehservo.differentiators.registry import get_method, method_names
     from ehservo.identify._kernels import spool_run, windows_run
     from ehservo.plant import BenchParams
 
     x = np.sin(np.arange(200) * 1e-3)
-    options = {"levant": {"L": 1.0}, "super_twisting": {"L": 1.0},
-               "kalman": {"q": 1.0, "r": 1e-10}}
-    for method in ("ard", "central", "levant", "super_twisting", "kalman", "auto"):
-        for order in (1, 2):
-            if method == "super_twisting" and order == 2:
-                continue
-            differentiate(x, 1e-3, method=method, order=order, **options.get(method, {}))
+    required = {"kalman": {"q": 1.0, "r": 1e-10}}  # options without a default
+    for method in method_names():
+        info = get_method(method)
+        options = {"L": 1.0} if info.needs_L else required.get(method, {})
+        for order in range(1, min(info.max_order or 2, 2) + 1):
+            differentiate(x, 1e-3, method=method, order=order, **options)
     p = BenchParams.typical_bench().to_array()
     w = np.zeros(40)
     spool_run(w, 1e-3, 4, p, np.empty((40, 2)))
