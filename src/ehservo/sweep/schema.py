@@ -102,11 +102,12 @@ def schema_units(schema) -> dict:
 
 
 def _frame(rows, spec: SweepSpec):
-    """The rows of one batch as a DataFrame (metrics float64 [SI], ``error`` str).
+    """``rows`` (dicts, as :func:`ehservo.sweep.worker.run_one` returns them, in run order)
+    as a DataFrame (metrics float64 [SI], ``error`` str).
 
-    Built column by column with the dtypes set at construction: the client process runs
-    this once per finished batch while the workers compute, so its cost (0.5 ms for 50
-    rows, against 2 ms for frame-then-astype) is taken from the cores the workers use.
+    Built column by column with the dtypes set at construction (0.5 ms for 50 rows, against
+    2 ms for frame-then-astype); a sweep makes one at its end
+    (:func:`ehservo.sweep.cluster._one_frame`), not one per batch.
     """
     import numpy as np
     import pandas as pd
@@ -124,10 +125,7 @@ def _frame(rows, spec: SweepSpec):
             cols[k] = [str(v) for v in vals]
         else:
             cols[k] = vals
-    df = pd.DataFrame(cols)
-    if not df["run"].is_monotonic_increasing:
-        df = df.sort_values("run").reset_index(drop=True)
-    return df
+    return pd.DataFrame(cols)
 
 
 def _kind(values):
