@@ -101,3 +101,22 @@ def test_identify_a_simulated_bench_end_to_end(tmp_path):
     r = CliRunner().invoke(main, ["run", "--params", str(out / "bench.toml"), "--duration",
                                   "1.5", "--out", str(tmp_path / "run")])
     assert r.exit_code == 0, r.output
+
+
+def test_a_fitted_bench_that_does_not_stay_finite_exits_2_without_a_warning(tmp_path):
+    """M = 1e-300 kg passes BenchParams' checks but no re-simulation stays finite: exit 2
+    naming the log, no RuntimeWarning on the way (an empty mean was warned about before the
+    refusal), nothing written."""
+    import warnings
+
+    log = _log(tmp_path)
+    kp = tmp_path / "known.toml"
+    kp.write_text(KNOWN.replace("M = 5.9", "M = 1e-300"))
+    out = tmp_path / "out"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        r = CliRunner().invoke(main, ["identify", str(log), "--known", str(kp), "--out",
+                                      str(out)])
+    assert r.exit_code == 2, r.output
+    assert "did not stay finite" in r.output and str(log) in r.output, r.output
+    assert "Traceback" not in r.output and not out.exists()

@@ -231,6 +231,8 @@ def _estimate(d, dt, kn, fit, window, W, B, max_nfev, n_sub):
     pfit = sh.params_of(theta)
     out_tr = sh.simulate(pfit, s_fit)
     out_ho = sh.simulate(pfit, None, x_guess[held], starts[held])
+    if not np.isfinite(out_ho).any():  # nothing to score (and no warning of an empty mean)
+        raise ValueError("the re-simulation of the fitted bench did not stay finite")
     names = ("y", "p1", "p2")
     residuals = {k: meas[train][..., i] - out_tr[..., i] for i, k in enumerate(names)}
     rms = {k: float(np.sqrt(np.nanmean((meas[held][..., i] - out_ho[..., i]) ** 2)))
