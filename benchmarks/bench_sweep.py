@@ -1,5 +1,5 @@
-"""Sweep throughput: N runs of the 4 s quintic through run_sweep's default engine (worker
-processes forked from this one, :mod:`ehservo.sweep._local`), its thread pool
+"""Sweep throughput: N runs of the 4 s quintic through run_sweep's default engine (this
+process and worker processes forked from it, :mod:`ehservo.sweep._fork`), its thread pool
 (``EHSERVO_LOCAL_POOL=threads``) and, with ``--dask``, a Dask LocalCluster of worker
 processes, against the same runs serially in this process (a plain loop of ``simulate``
 calls).
@@ -9,10 +9,11 @@ Usage: python benchmarks/bench_sweep.py [--runs 100] [--workers N] [--repeat 3] 
 The spec: backstepping + ARD on the paper's quintic (1 s hold, 50 mm in 1 s, 2 s hold),
 beta +-20 %, R +-5 %, F_C 20-60 N drawn per run. Both sides are warmed first (run 0: numba's
 cache load and imports). The serial loop, the forked sweep and the threaded sweep alternate
-``--repeat`` times and the best of each is kept (the machine may be shared). Prints the
-runs/s, the ratios to the serial loop (targets on 2 cores: >= 1.7x for 100 runs, >= 1.85x
-for 1000), the CPU time per run of each (workers' included; equal when the pool adds no
-work: the wall-time ratio is then set by the free cores) and ``uptime`` before and after.
+``--repeat`` times; the best of each is kept (the machine may be shared) and the median
+printed beside it. Prints the runs/s, the ratios to the serial loop (targets on 2 cores:
+>= 1.7x for 100 runs, >= 1.85x for 1000), the CPU time per run of each (workers'
+included; equal when the pool adds no work: the wall-time ratio is then set by the free
+cores) and ``uptime`` before and after.
 With ``--dask`` also: the cluster's start-up and warm-up, its runs/s and per-task overhead.
 """
 
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import time
 
@@ -84,6 +86,7 @@ def main(argv=None):
     engines = {"serial": None, "fork": "fork", "threads": "threads"}
     best = dict.fromkeys(engines, float("inf"))
     cpu = dict.fromkeys(engines, 0.0)
+    times = {name: [] for name in engines}
     for _ in range(args.repeat):
         for name, pool in engines.items():
             t0, c0 = time.perf_counter(), _cpu()
@@ -97,17 +100,19 @@ def main(argv=None):
             t = time.perf_counter() - t0
             _reap()  # the pool's workers, told to exit and not waited for by run_sweep
             c = _cpu() - c0
+            times[name].append(t)
             if t < best[name]:
                 best[name], cpu[name] = t, c
     os.environ.pop(POOL_ENV, None)
     target = 1.85 if spec.n_runs >= 1000 else 1.7
     print(f"{spec.n_runs} runs of the 4 s quintic, best of {args.repeat}, {n_workers} workers:")
+    med = {name: statistics.median(ts) for name, ts in times.items()}
     for name in engines:
         print(f"  {name:8s} {best[name]:.3f} s = {spec.n_runs / best[name]:.1f} runs/s, "
               f"{best['serial'] / best[name]:.2f}x serial, CPU {cpu[name] / spec.n_runs * 1e3:.2f}"
-              " ms/run")
-    print(f"ratio default (fork) / serial: {best['serial'] / best['fork']:.2f}x (target >= "
-          f"{target}x on 2 cores)")
+              f" ms/run; median {med[name]:.3f} s = {med['serial'] / med[name]:.2f}x")
+    print(f"ratio default (fork) / serial: {best['serial'] / best['fork']:.2f}x best, "
+          f"{med['serial'] / med['fork']:.2f}x median (target >= {target}x on 2 cores)")
     print(f"status: {df['status'].value_counts().to_dict()}")
     if args.dask:
         _dask(spec, doc, n_workers, best['serial'])

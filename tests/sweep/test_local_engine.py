@@ -115,11 +115,16 @@ def test_run_sweep_from_a_script_without_main_guard_and_from_stdin(tmp_path):
         assert out.stdout.strip().splitlines()[-1] == "rows 2 ['ok']", out.stdout
 
 
-def _dies_on_run_3(doc, indices):
-    """run_batch, except that the worker process dies on run 3 (as killed or out of memory)."""
+#: the test process: a forked worker process inherits this value
+_TEST_PID = os.getpid()
+
+
+def _dies_in_a_worker_process(doc, indices):
+    """run_batch, except that a worker process dies on its first batch (as killed or out
+    of memory); this process runs its batches."""
     from ehservo.sweep.worker import run_batch
 
-    if 3 in indices:
+    if os.getpid() != _TEST_PID:
         os._exit(1)
     return run_batch(doc, indices)
 
@@ -131,15 +136,18 @@ def test_a_dead_forked_worker_makes_its_runs_error_rows_and_saves_the_others(tmp
     import ehservo.sweep.cluster as cluster
 
     # the task run_sweep submits (the forked workers inherit the patch)
-    monkeypatch.setattr(cluster, "run_batch", _dies_on_run_3)
+    monkeypatch.setattr(cluster, "run_batch", _dies_in_a_worker_process)
     df = run_sweep(short_spec(), out=tmp_path / "sw", workers=2, batch=1)
-    assert len(df) == 6 and df.loc[df["run"] == 3, "status"].item() == "error"
-    assert "BrokenProcessPool" in df.loc[df["run"] == 3, "error"].item()
-    # the pool is broken from then on: the batches not finished are error rows too, and
-    # only the finished ones are saved
+    assert len(df) == 6
     lost = set(df.loc[df["status"] == "error", "run"])
-    saved = load_results(tmp_path / "sw")
-    assert set(saved["run"]) == set(range(6)) - lost if len(saved) else lost == set(range(6))
+    # the first batch goes to the worker process, which dies with it and the batch waiting
+    # in its pipe; this process runs the others
+    assert 0 in lost and len(lost) <= 2, df[["run", "status", "error"]]
+    assert all("BrokenProcessPool" in e and "terminated abruptly" in e
+               for e in df.loc[df["status"] == "error", "error"])
+    assert set(df.loc[df["status"] == "ok", "run"]) == set(range(6)) - lost
+    saved = load_results(tmp_path / "sw")  # only the finished runs are saved
+    assert set(saved["run"]) == set(range(6)) - lost
     monkeypatch.undo()
     resumed = run_sweep(short_spec(), out=tmp_path / "sw", workers=2)  # a resume runs the rest
     assert len(resumed) == 6 and set(resumed["status"]) == {"ok"}

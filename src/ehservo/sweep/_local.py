@@ -1,17 +1,17 @@
-"""The local sweep engine: runs on this machine's cores without a Dask cluster.
+"""The local engine: runs on this machine's cores without a Dask cluster.
 
 Two pools, the same task code (:func:`ehservo.sweep.engine.run_batch`) and so the same rows
 to the last bit:
 
-* :class:`ForkClient` (the default where the ``fork`` start method exists, Linux): worker
-  processes forked from this one when the first batch is submitted. A fork copies the
-  warm process (numba's kernels already loaded, the modules imported), so a worker starts
-  in milliseconds, with none of a Dask LocalCluster's start-up (spawning interpreters that
-  import numba and load the kernels before any run), and nothing of ``__main__`` is
-  imported again: a script without an ``if __name__ == "__main__":`` guard, ``python -``
-  reading stdin and a notebook work. Each worker has its own interpreter lock, so the
-  Python part of a run (building its settings, the metrics: about a quarter of a 4 s run)
-  runs in parallel too.
+* :class:`ForkClient` (the default where the ``fork`` start method exists, Linux): this
+  process and ``workers - 1`` worker processes forked from it when the first batch is
+  submitted (:mod:`ehservo.sweep._fork`). A fork copies the warm process (numba's kernels
+  already loaded, the modules imported), so a worker starts in milliseconds, with none of a
+  Dask LocalCluster's start-up (spawning interpreters that import numba and load the kernels
+  before any run), and nothing of ``__main__`` is imported again: a script without an
+  ``if __name__ == "__main__":`` guard, ``python -`` reading stdin and a notebook work. Each
+  worker process has its own interpreter lock, so the Python part of a run (building its
+  settings, the metrics: about a fifth of a 4 s run) runs in parallel too.
 * :class:`ThreadClient`: a pool of threads of this process. The closed loop's compiled
   kernel releases the GIL (``nogil=True``), so the kernels of two runs overlap; the Python
   part of each run holds the GIL and does not. Used where ``fork`` is missing (Windows,
@@ -28,9 +28,7 @@ from __future__ import annotations
 import concurrent.futures
 import multiprocessing
 import os
-import signal
 import sys
-import warnings
 
 __all__ = ["PROCESSES", "ForkClient", "ThreadClient", "as_completed_for", "local_client",
            "run_rows", "start_rows"]
@@ -76,30 +74,6 @@ class ThreadClient:
         return f"{type(self).__name__}(workers={self.n_workers})"
 
 
-def _worker_init():
-    """In each forked worker: Ctrl-C (SIGINT to the terminal's process group) stops the
-    sweep in the parent, which ends the workers; they print no KeyboardInterrupt each."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-_task_thread = None
-
-
-def _in_worker_thread(fn, args, kwargs):
-    """``fn(*args, **kwargs)`` in a thread of the worker process, not its main thread.
-
-    ``simulate`` called from a main thread runs its compiled loop in a new thread so that
-    Ctrl-C interrupts it at once (:func:`ehservo.simulation.api._interruptible`): one thread
-    started and joined per run, about 0.4 ms of a 5 ms run. A worker ignores SIGINT (the
-    parent ends it), so its runs go to one long-lived thread instead.
-    """
-    global _task_thread
-    if _task_thread is None:
-        _task_thread = concurrent.futures.ThreadPoolExecutor(
-            1, thread_name_prefix="ehservo-worker")
-    return _task_thread.submit(fn, *args, **kwargs).result()
-
-
 _warm = False
 
 
@@ -117,47 +91,38 @@ def _warm_kernels():
 
 
 class ForkClient(ThreadClient):
-    """A pool of ``workers`` processes forked from this one (``concurrent.futures``'
-    ProcessPoolExecutor with the ``fork`` start method), with the methods of
-    ``distributed.Client`` that a sweep uses. The workers are forked at the first
-    ``submit``, after this process has loaded the compiled kernel.
+    """This process and ``workers - 1`` worker processes forked from it
+    (:class:`ehservo.sweep._fork.ForkPool`), with the methods of ``distributed.Client``
+    that a sweep uses. The workers are forked at the first ``submit``, after this process
+    has loaded the compiled kernel, and the first task goes to a worker process; this
+    process runs tasks in one thread of its own.
 
-    A worker that dies (killed, out of memory) fails the batches not finished with
-    ``BrokenProcessPool``: the engine makes their runs error rows (not saved; a resume runs
-    them again).
+    A worker process that dies (killed, out of memory) fails the tasks it held (the one
+    running and the one waiting in its pipe) with ``BrokenProcessPool``: the engine makes
+    their runs error rows (not saved; a resume runs them again). The other workers go on.
 
     Parameters
     ----------
     workers : int or None
-        Processes, >= 1 (default: the CPU count).
+        Workers, this process included, >= 1 (default: the CPU count).
     """
 
     def _make_pool(self):
-        return None  # forked at the first submit
+        from ._fork import ForkPool
+
+        return ForkPool(self.n_workers)
 
     def submit(self, fn, *args, pure=False, **kwargs):  # noqa: ARG002 - Client's signature
-        """Run ``fn(*args, **kwargs)`` in a worker process (arguments and result pickled);
-        returns a ``concurrent.futures.Future``."""
-        if self._pool is None:
-            _warm_kernels()
-            self._pool = concurrent.futures.ProcessPoolExecutor(
-                max_workers=self.n_workers, mp_context=multiprocessing.get_context("fork"),
-                initializer=_worker_init)
-            with warnings.catch_warnings():
-                # Python >= 3.12 warns when a process with threads forks; the workers run
-                # only the sweep's own numeric code, no lock of another thread
-                warnings.simplefilter("ignore", DeprecationWarning)
-                # the first submit forks the workers
-                return self._pool.submit(_in_worker_thread, fn, args, kwargs)
-        return self._pool.submit(_in_worker_thread, fn, args, kwargs)
+        """Run ``fn(*args, **kwargs)`` in a worker (arguments and result pickled to and
+        from a worker process); returns a ``concurrent.futures.Future``."""
+        _warm_kernels()
+        return self._pool.submit(fn, *args, **kwargs)
 
     def close(self):
-        """Cancel the runs not started, wait for the running ones and end the workers
-        (idempotent). The workers are waited for even when every run has finished: a
-        pool shut down without waiting makes Python 3.11's exit write to its closed
-        wake-up pipe (``OSError: Bad file descriptor`` printed at exit)."""
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
+        """Cancel the runs not started, end the worker processes and wait for the run of
+        this process (idempotent). A run still going in a worker process (a sweep
+        interrupted) is abandoned: its future fails."""
+        self._pool.close()
 
 
 def fork_available() -> bool:

@@ -1,0 +1,126 @@
+"""The forked pool of the local engine (ehservo.sweep._fork): this process and forked worker
+processes take the tasks; errors, a dying worker, close and this process's exit."""
+
+import os
+import subprocess
+import sys
+import time
+from concurrent.futures import CancelledError
+from pathlib import Path
+
+import pytest
+
+from ehservo.sweep._fork import ForkPool
+from ehservo.sweep._local import fork_available
+
+pytestmark = pytest.mark.skipif(not fork_available(), reason="no fork on this platform")
+
+SRC = str(Path(__file__).resolve().parents[2] / "src")
+
+
+def _pid_after(seconds):
+    time.sleep(seconds)
+    return os.getpid()
+
+
+def _a_lambda():
+    return lambda: None  # a result that cannot be pickled
+
+
+@pytest.fixture
+def pool():
+    p = ForkPool(2)
+    yield p
+    p.close()
+
+
+def test_the_first_task_goes_to_a_worker_process_and_this_process_works_too(pool):
+    first = pool.submit(_pid_after, 0.2)
+    rest = [pool.submit(_pid_after, 0.05) for _ in range(8)]
+    assert first.result(timeout=60) != os.getpid()
+    pids = {f.result(timeout=60) for f in rest}
+    assert os.getpid() in pids and len(pids) == 2, pids
+    assert [p.name for p in pool.processes] == ["ehservo-sweep-worker"]
+
+
+def test_a_worker_process_error_reaches_the_future_with_its_type_and_message(pool):
+    with pytest.raises(ValueError, match="invalid literal"):
+        pool.submit(int, "x").result(timeout=60)  # the first task: run by the worker
+    assert pool.submit(pow, 2, 10).result(timeout=60) == 1024
+
+
+def test_a_result_that_cannot_be_pickled_fails_its_future_not_the_pool(pool):
+    with pytest.raises(RuntimeError, match="result could not be sent back"):
+        pool.submit(_a_lambda).result(timeout=60)
+    assert [f.result(timeout=60) for f in [pool.submit(pow, 3, 2) for _ in range(4)]] == [9] * 4
+
+
+def test_a_worker_that_dies_fails_its_task_and_the_others_go_on(pool):
+    with pytest.raises(Exception, match="terminated abruptly"):
+        pool.submit(os._exit, 3).result(timeout=60)
+    assert [pool.submit(pow, 2, k).result(timeout=60) for k in range(5)] == [1, 2, 4, 8, 16]
+    pool.processes[0].join(timeout=10)
+    assert pool.processes[0].exitcode == 3
+
+
+def test_close_cancels_the_queued_tasks_and_ends_a_busy_worker_at_once():
+    pool = ForkPool(2)
+    busy = pool.submit(time.sleep, 60)  # in the worker process
+    local = pool.submit(time.sleep, 0.3)  # the worker holds two tasks: this one may be here
+    queued = [pool.submit(time.sleep, 0.3) for _ in range(6)]
+    time.sleep(0.1)
+    t0 = time.monotonic()
+    pool.close()
+    assert time.monotonic() - t0 < 10
+    with pytest.raises(Exception, match="ended by close"):
+        busy.result(timeout=10)
+    assert sum(f.cancelled() for f in queued) >= 4  # at most one here, one in the pipe
+    for f in [local, *queued]:
+        try:
+            f.result(timeout=10)
+        except CancelledError:
+            pass
+        except Exception as exc:  # noqa: BLE001 - the task waiting in the worker's pipe
+            assert "ended by close" in str(exc)
+    worker = pool.processes[0]
+    worker.join(timeout=10)
+    assert worker.exitcode is not None and worker.exitcode < 0  # killed
+    pool.close()  # idempotent
+    with pytest.raises(RuntimeError, match="closed"):
+        pool.submit(pow, 2, 2)
+
+
+def test_the_workers_exit_after_close():
+    pool = ForkPool(3)
+    assert sum(pool.submit(pow, 2, k).result(timeout=60) for k in range(10)) == 1023
+    pool.close()
+    for p in pool.processes:
+        p.join(timeout=10)
+        assert p.exitcode == 0
+
+
+EXITS = f"""
+import os, sys, time
+sys.path.insert(0, {SRC!r})
+from ehservo.sweep._fork import ForkPool
+pool = ForkPool(2)
+fut = pool.submit(time.sleep, 1.0)  # the worker process is busy when this process ends
+print(pool.processes[0].pid, flush=True)
+os._exit(0)  # no close, no clean-up: as killed
+"""
+
+
+def test_a_worker_ends_when_this_process_ends_without_closing():
+    out = subprocess.run([sys.executable, "-c", EXITS], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    pid = int(out.stdout.split()[0])
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.05)
+    else:
+        pytest.fail(f"worker process {pid} still runs after its parent ended")
