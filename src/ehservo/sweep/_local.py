@@ -113,8 +113,8 @@ class ForkClient(ThreadClient):
         return ForkPool(self.n_workers)
 
     def submit(self, fn, *args, pure=False, **kwargs):  # noqa: ARG002 - Client's signature
-        """Run ``fn(*args, **kwargs)`` in a worker (arguments and result pickled to and
-        from a worker process); returns a ``concurrent.futures.Future``."""
+        """Run ``fn(*args, **kwargs)`` in a worker (its arguments and result pickled when it
+        goes through a worker process's pipe); returns a ``concurrent.futures.Future``."""
         _warm_kernels()
         return self._pool.submit(fn, *args, **kwargs)
 

@@ -191,9 +191,14 @@ def _evaluate(client, specs, timeout):
         for chunk in _batches(list(range(s.n_runs)), per, n_workers):
             futs.append((j, client.submit(run_batch, doc, chunk, pure=False)))
     rows: list = [[] for _ in specs]
-    if isinstance(client, ThreadClient):  # threads of this process: no worker can die
+    if isinstance(client, ThreadClient):  # this process, and forked workers that can die
+        from concurrent.futures.process import BrokenProcessPool
+
         for j, f in futs:
-            rows[j] += f.result()
+            try:
+                rows[j] += f.result()
+            except BrokenProcessPool as exc:  # a trial's cost without some runs would be wrong
+                raise _Lost(f"a worker process died ({exc})") from None
     else:
         spec_of = {f: j for j, f in futs}
 
@@ -229,10 +234,12 @@ def tune(spec, out=None, scheduler=None, workers=None, *, progress=None,
         Folder for ``tuned.toml``, ``trials.csv`` and ``tune_cost.png`` (created), or None
         (nothing written).
     scheduler : str, distributed.Client or None
-        As :func:`ehservo.sweep.run_sweep`: an address, a client, or None for a new
-        LocalCluster.
+        As :func:`ehservo.sweep.run_sweep`: an address, a client, ``"processes"`` for a new
+        LocalCluster, or None for the local pool (this process and worker processes forked
+        from it, or threads: :mod:`ehservo.sweep._local`).
     workers : int or None
-        Worker processes of the new LocalCluster (default: the CPU count).
+        Local workers (this process included), or worker processes of the new LocalCluster,
+        >= 1 (default: the CPU count).
     progress : callable or None
         ``progress(done_trials, total_trials, best_cost)`` (cost [m]), called after each
         group of ``parallel`` trials.
