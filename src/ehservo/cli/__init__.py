@@ -23,11 +23,16 @@ class _Main(click.Group):
     something to save on Ctrl-C (sweep, paper, run's writing) catch it first."""
 
     def invoke(self, ctx):
+        from ._common import watch_ctrl_c
+
+        restore = watch_ctrl_c()
         try:
             return super().invoke(ctx)
         except KeyboardInterrupt:
             click.echo("interrupted", err=True)
             ctx.exit(EXIT_INTERRUPTED)
+        finally:
+            restore()
 
 
 @click.group(cls=_Main, context_settings={"help_option_names": ["-h", "--help"]})

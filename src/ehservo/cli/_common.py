@@ -28,6 +28,38 @@ class InputError(click.ClickException):
     exit_code = EXIT_BAD_INPUT
 
 
+_CTRL_C = {"seen": False}
+
+
+def _on_sigint(signum, frame):  # noqa: ARG001 - signal handler's signature
+    _CTRL_C["seen"] = True
+    raise KeyboardInterrupt
+
+
+def watch_ctrl_c():
+    """For one command: a Ctrl-C is also remembered. Python drops a KeyboardInterrupt raised
+    while a ``__del__`` runs (a Dask future's, "Exception ignored in"), and the command then
+    went on to its end; :func:`raise_missed_ctrl_c` raises it again. Only from the main
+    thread, and only over Python's own handler. Returns the callable that puts the previous
+    handler back (the command's end)."""
+    import signal
+    import threading
+
+    _CTRL_C["seen"] = False
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        return lambda: None
+    signal.signal(signal.SIGINT, _on_sigint)
+    return lambda: signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def raise_missed_ctrl_c():
+    """KeyboardInterrupt if a Ctrl-C came since :func:`watch_ctrl_c` (called by the
+    commands' progress callbacks: a dropped one takes effect at the next update)."""
+    if _CTRL_C["seen"]:
+        raise KeyboardInterrupt
+
+
 def label(name: str, unit: str | None, power: int = 0) -> str:
     """Column header ``name [unit/s^power]``, e.g. ``label("velocity", "mm", 1)`` ->
     ``'velocity [mm/s]'``; no brackets when ``unit`` is None."""

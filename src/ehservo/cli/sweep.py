@@ -9,7 +9,7 @@ from pathlib import Path
 import click
 
 from ..io import SignalFileError, read_toml
-from ._common import InputError, console
+from ._common import InputError, console, raise_missed_ctrl_c
 
 __all__ = ["sweep", "tune"]
 
@@ -97,7 +97,8 @@ def print_summary(con, tab):
                    "spec.json, summary.csv, figures/. Rerun to resume.")
 @click.option("--scheduler", default=None, help=_SCHED_HELP)
 @click.option("--workers", type=click.IntRange(min=1), default=None,
-              help="Threads, or worker processes with --scheduler processes (default: the "
+              help="Local workers: this process and worker processes forked from it (or "
+                   "threads), or worker processes with --scheduler processes (default: the "
                    "CPU count).")
 @click.option("--force", is_flag=True,
               help="Replace the results of a different spec found in --out.")
@@ -133,6 +134,7 @@ def sweep(spec_path, out_dir, scheduler, workers, force, no_worker_timeout):
             def cb(done, total):
                 import time
 
+                raise_missed_ctrl_c()
                 now = time.perf_counter()
                 if state["t0"] is None:
                     state["t0"], state["n0"] = now, done
@@ -189,7 +191,8 @@ def sweep(spec_path, out_dir, scheduler, workers, force, no_worker_timeout):
                    "trials_units.csv, tune_cost.png.")
 @click.option("--scheduler", default=None, help=_SCHED_HELP)
 @click.option("--workers", type=click.IntRange(min=1), default=None,
-              help="Threads, or worker processes with --scheduler processes (default: the "
+              help="Local workers: this process and worker processes forked from it (or "
+                   "threads), or worker processes with --scheduler processes (default: the "
                    "CPU count).")
 @click.option("--no-worker-timeout", type=click.FloatRange(min=0, min_open=True), default=None,
               metavar="SECONDS",
@@ -228,6 +231,7 @@ def tune(spec_path, out_dir, scheduler, workers, no_worker_timeout):
         t0 = time.perf_counter()
 
         def cb(done, total, best):
+            raise_missed_ctrl_c()
             prog.update(task, completed=done, rate=f"{done / (time.perf_counter() - t0):.2f}",
                         description=f"tune (best {best * 1e3:.4f} mm)")
 
