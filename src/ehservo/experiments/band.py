@@ -1,7 +1,7 @@
 """The paper's numbers against a band: 5th-95th percentile over the bench's uncertainty.
 
-One Monte Carlo sweep per trajectory (the local pool of :mod:`ehservo.sweep._local`, worker
-processes forked from this one or threads; or Dask with a ``scheduler``:
+One Monte Carlo sweep per trajectory (the local pool of :mod:`ehservo.sweep._local`, this
+process and worker processes forked from it, or threads; or Dask with a ``scheduler``:
 :func:`ehservo.sweep.run_sweep`), both
 controllers with the ARD, over these documented uncertainties of the simulated bench
 (the controller keeps its nominal design model, as on a real bench):
@@ -107,9 +107,10 @@ def start_bands(quick: bool = False, seed: int = 0, runs: int | None = None, wor
     """Submit both band sweeps to one local pool and return a :class:`BandJob`, whose
     ``result()`` is :func:`run_bands`' dict.
 
-    The pool is :func:`ehservo.sweep._local.local_client`'s (worker processes forked by the
-    calling thread), or threads of this process with ``threads=True`` (``ehservo paper``:
-    measured faster there, its other work keeping the cores busy).
+    The pool is :func:`ehservo.sweep._local.local_client`'s (this process and worker
+    processes forked by the calling thread), or threads of this process with
+    ``threads=True`` (``ehservo paper``: measured faster there, its other work keeping the
+    cores busy).
     """
     from ..sweep import ThreadClient, local_client, start_rows
 

@@ -111,11 +111,11 @@ def connect(scheduler=None, workers=None):
         ``"tcp://host:port"`` of a running scheduler (connection timeout
         :data:`CONNECT_TIMEOUT_S`, 10 s), a client
         (returned as is), ``"processes"``: start a LocalCluster of worker processes, or
-        None: the local pool (:func:`ehservo.sweep._local.local_client`: processes forked
-        from this one, or threads).
+        None: the local pool (:func:`ehservo.sweep._local.local_client`: this process and
+        processes forked from it, or threads).
     workers : int or None
-        Threads, or worker processes of the new LocalCluster (one thread each, no
-        dashboard); default the CPU count.
+        Local workers (this process included), or worker processes of the new LocalCluster
+        (one thread each, no dashboard); default the CPU count.
 
     Returns
     -------

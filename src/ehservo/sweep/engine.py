@@ -85,8 +85,8 @@ def run_sweep(spec, out=None, scheduler=None, workers=None, *, force=False, batc
     scheduler : str, distributed.Client or None
         ``"tcp://host:port"`` of a running Dask scheduler, a connected client (left open),
         ``"processes"``: a new Dask LocalCluster of ``workers`` processes, or None (the
-        default): the local pool of ``workers`` processes forked from this one, or threads
-        (:mod:`ehservo.sweep._local`; no start-up; works without a main guard and from
+        default): the local pool of ``workers``, this process and processes forked from it,
+        or threads (:mod:`ehservo.sweep._local`; no start-up; works without a main guard and from
         stdin). The rows are the same whatever the engine.
     workers : int or None
         Local workers, or worker processes of the LocalCluster, >= 1 (default: the CPU count);
