@@ -151,3 +151,28 @@ def test_a_dead_forked_worker_makes_its_runs_error_rows_and_saves_the_others(tmp
     monkeypatch.undo()
     resumed = run_sweep(short_spec(), out=tmp_path / "sw", workers=2)  # a resume runs the rest
     assert len(resumed) == 6 and set(resumed["status"]) == {"ok"}
+
+
+def test_tune_on_the_local_pool_reports_a_dead_worker_process(tmp_path, monkeypatch):
+    if not fork_available():
+        pytest.skip("no fork on this platform")
+    import importlib
+
+    from click.testing import CliRunner
+
+    from ehservo.cli import main
+
+    tune_mod = importlib.import_module("ehservo.sweep.tune")  # the package's name is the function
+
+    spec = tmp_path / "t.toml"
+    spec.write_text('[sweep]\nruns = 2\nseed = 5\ncontroller = "backstepping"\n'
+                    'duration = 1.5\n[trajectory]\nhold_before = 0.2\nmove_time = 0.6\n'
+                    'hold_after = 0.7\n[tune]\ntrials = 4\nruns = 2\nparallel = 1\n'
+                    'c1 = [20.0, 120.0]\n')
+    monkeypatch.setattr(tune_mod, "run_batch", _dies_in_a_worker_process)
+    out = tmp_path / "o"
+    r = CliRunner().invoke(main, ["tune", str(spec), "--out", str(out), "--workers", "2"])
+    assert r.exit_code == 2, r.output
+    assert "the local pool:" in r.output and "worker process died" in r.output, r.output
+    assert "terminated abruptly" in r.output and "--scheduler None" not in r.output
+    assert "Traceback" not in r.output

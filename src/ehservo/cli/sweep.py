@@ -245,6 +245,11 @@ def tune(spec_path, out_dir, scheduler, workers, no_worker_timeout):
             raise SystemExit(130) from None
         except TuneClusterLost as exc:
             wrote = ", ".join(str(q) for q in exc.paths) or "nothing (no trial finished)"
+            if scheduler is None:  # the local pool: a forked worker process died
+                raise InputError(f"the local pool: {exc.reason}; {exc.saved} of {exc.total} "
+                                 f"trials finished; wrote {wrote}. Run the same command again "
+                                 f"(the tuning starts over): ehservo tune {spec_path} --out "
+                                 f"{out_dir}") from None
             raise InputError(f"--scheduler {scheduler}: {exc.reason} (scheduler "
                              f"{exc.scheduler}); {exc.saved} of {exc.total} trials finished; "
                              f"wrote {wrote}. Start workers and run the same command again "
