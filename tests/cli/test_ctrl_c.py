@@ -46,3 +46,23 @@ def test_a_command_puts_the_handler_back_and_starts_without_an_old_ctrl_c():
         raise_missed_ctrl_c()
     finally:
         restore()
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_ehservo_sweep_stops_on_a_ctrl_c_dropped_during_the_runs(tmp_path, monkeypatch):
+    import ehservo.sweep
+
+    def run_sweep(spec, *, progress, **kw):  # noqa: ARG001 - run_sweep's keywords
+        progress(0, spec.n_runs)
+        obj = _InterruptedWhileDeleted()
+        del obj  # the Ctrl-C is raised and dropped in a __del__
+        progress(1, spec.n_runs)  # the next update raises it again
+        raise AssertionError("the sweep went on after the Ctrl-C")
+
+    monkeypatch.setattr(ehservo.sweep, "run_sweep", run_sweep)
+    spec = tmp_path / "s.toml"
+    spec.write_text('[sweep]\nruns = 2\ncontroller = "backstepping"\nduration = 1.5\n')
+    r = CliRunner().invoke(main, ["sweep", str(spec), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 130, r.output
+    assert "interrupted" in r.output and "AssertionError" not in r.output
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

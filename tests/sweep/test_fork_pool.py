@@ -133,6 +133,30 @@ def test_a_task_given_back_after_close_fails_instead_of_staying_running(pool):
         task[3].result(timeout=10)
 
 
+def test_a_ctrl_c_while_forking_is_held_until_the_pool_started_then_cleans_up(monkeypatch):
+    import signal
+
+    made = []
+    real = _fork._Worker.__init__
+
+    def ctrl_c_after_the_fork(self, pool, first):
+        real(self, pool, first)
+        made.append(self)
+        signal.raise_signal(signal.SIGINT)  # held: raised once the pool has started
+
+    monkeypatch.setattr(_fork._Worker, "__init__", ctrl_c_after_the_fork)
+    pool = ForkPool(3)
+    with pytest.raises(KeyboardInterrupt):
+        pool.submit(time.sleep, 60)
+    assert len(made) == 2  # both forked before the Ctrl-C took effect
+    for w in made:
+        w.proc.join(timeout=10)
+        assert w.proc.exitcode is not None  # killed, not left running the first task
+    with pytest.raises(RuntimeError, match="closed"):
+        pool.submit(pow, 2, 2)
+    _bounded_close(pool)
+
+
 def test_an_interrupt_while_forking_kills_the_forked_workers_and_closes_the_pool(monkeypatch):
     made = []
     real = _fork._Worker.__init__
@@ -169,9 +193,10 @@ import sys, time
 sys.path.insert(0, {SRC!r})
 from ehservo.sweep._fork import ForkPool
 pool = ForkPool(2)
-assert pool.submit(pow, 2, 2).result() == 4
 if sys.argv[1] == "busy":
-    pool.submit(time.sleep, 120)  # the worker process is busy at the exit
+    pool.submit(time.sleep, 120)  # the first task: the worker process is busy at the exit
+else:
+    assert pool.submit(pow, 2, 2).result() == 4
 print("exiting", flush=True)
 """
 
@@ -210,3 +235,13 @@ def test_a_worker_ends_when_this_process_ends_without_closing():
         time.sleep(0.05)
     else:
         pytest.fail(f"worker process {pid} still runs after its parent ended")
+
+
+def test_pools_made_one_after_another_lose_no_task():
+    """A pool forked while the last one's threads still close their pipe ends: each worker
+    starts with its own pipe intact (a closed end copied at a fork once killed workers)."""
+    for i in range(150):
+        pool = ForkPool(3)
+        futs = [pool.submit(pow, 2, k) for k in range(4)]
+        assert [f.result(timeout=60) for f in futs] == [1, 2, 4, 8], i
+        pool.close()

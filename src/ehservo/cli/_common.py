@@ -40,17 +40,23 @@ def watch_ctrl_c():
     """For one command: a Ctrl-C is also remembered. Python drops a KeyboardInterrupt raised
     while a ``__del__`` runs (a Dask future's, "Exception ignored in"), and the command then
     went on to its end; :func:`raise_missed_ctrl_c` raises it again. Only from the main
-    thread, and only over Python's own handler. Returns the callable that puts the previous
-    handler back (the command's end)."""
+    thread, only over Python's own handler, not again within a command. Returns the callable
+    that puts Python's handler back (the command's end) unless it was replaced meanwhile."""
     import signal
     import threading
 
-    _CTRL_C["seen"] = False
     if (threading.current_thread() is not threading.main_thread()
             or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
         return lambda: None
+    _CTRL_C["seen"] = False
     signal.signal(signal.SIGINT, _on_sigint)
-    return lambda: signal.signal(signal.SIGINT, signal.default_int_handler)
+
+    def restore():
+        _CTRL_C["seen"] = False
+        if signal.getsignal(signal.SIGINT) is _on_sigint:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+
+    return restore
 
 
 def raise_missed_ctrl_c():

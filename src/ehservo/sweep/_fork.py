@@ -32,6 +32,7 @@ import collections
 import concurrent.futures
 import multiprocessing
 import multiprocessing.util  # noqa: F401 - its exit hook registered before this module's
+import os
 import signal
 import threading
 import traceback
@@ -90,7 +91,10 @@ def _child_main(conn, box):
     (SIGINT to the terminal's process group) is left to the parent, which ends the workers;
     it was blocked across the fork, so a pending one is dropped here."""
     for end in list(_OUR_ENDS):
-        end.close()
+        try:
+            end.close()
+        except OSError:  # pragma: no cover - closed in this process while it forked
+            pass
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     task = box[0] if box else None
@@ -134,6 +138,7 @@ class _Worker:
         self.lock = threading.Lock()
         self.dead = False
         self.ending = False  # close() has ended it
+        self._running = 2  # the sender and the receiver: the last one to end closes the pipe
         if first is not None:
             self.held.append(first[3])
         self._room = threading.Semaphore(DEPTH - len(self.held))
@@ -161,7 +166,25 @@ class _Worker:
         if self._threads[0].is_alive():
             self._threads[0].join()
 
+    def _thread_done(self):
+        """The sender or the receiver ends; the last one closes this process's end of the
+        pipe (out of ``_OUR_ENDS`` first, so no later fork copies a closed one). The
+        process is not joined here: ``multiprocessing`` reaps it (a join here raced the
+        caller's)."""
+        with self.lock:
+            self._running -= 1
+            last = self._running == 0
+        if last:
+            _OUR_ENDS.discard(self.conn)
+            self.conn.close()
+
     def _send(self):
+        try:
+            self._send_loop()
+        finally:
+            self._thread_done()
+
+    def _send_loop(self):
         while True:
             self._room.acquire()
             task = None if self.dead or self.ending else self._pool._take()
@@ -191,6 +214,12 @@ class _Worker:
                 return
 
     def _receive(self):
+        try:
+            self._receive_loop()
+        finally:
+            self._thread_done()
+
+    def _receive_loop(self):
         while True:
             try:
                 data = self.conn.recv_bytes()
@@ -209,8 +238,6 @@ class _Worker:
                     fut.set_exception(value)
             self._room.release()
         self._died(_ENDED if self.ending else _DIED)
-        self.conn.close()
-        self.proc.join()  # reaped: no zombie left
 
     def _died(self, why):
         with self.lock:
@@ -218,7 +245,10 @@ class _Worker:
             lost = list(self.held)
             self.held.clear()
         for fut in lost:
-            fut.set_exception(BrokenProcessPool(why))
+            try:
+                fut.set_exception(BrokenProcessPool(why))
+            except concurrent.futures.InvalidStateError:  # failed by _start's clean-up
+                pass
         self._room.release()  # the sender sees it and stops
 
     def end(self, kill_idle=False):
@@ -286,31 +316,38 @@ class ForkPool:
         """Fork the workers (the first one holding ``first``) and start the threads. On any
         exception (a Ctrl-C included) the forked workers are killed, ``first`` fails and
         the pool is closed before the exception goes on."""
+        from ..io.atomic import _sigint_held
+
         _OPEN.add(self)
         n_forked = self.n_workers - 1
         first[3].set_running_or_notify_cancel()
-        # SIGINT blocked in this thread while it forks: a worker cannot get it before it
-        # ignores it (a Ctrl-C can still reach this process meanwhile, through another thread)
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         try:
-            try:
-                for i in range(n_forked):
-                    self._workers.append(_Worker(self, first if i == 0 else None))
-            finally:
-                signal.pthread_sigmask(signal.SIG_SETMASK, old)
-            for w in self._workers:
-                w.start_threads()
-            if n_forked == 0:
-                self._returned.append(first)  # set running: this process runs it
-            self._local = threading.Thread(target=self._run_here, daemon=True,
-                                           name="ehservo-sweep-local")
-            self._local.start()
+            # a Ctrl-C meanwhile is held (recorded, raised when the pool has started; it
+            # reaches this thread even with SIGINT blocked when another thread runs); and
+            # SIGINT blocked in this thread while it forks, so that a worker cannot get it
+            # before it ignores it
+            with _sigint_held():
+                old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+                try:
+                    for i in range(n_forked):
+                        self._workers.append(_Worker(self, first if i == 0 else None))
+                finally:
+                    signal.pthread_sigmask(signal.SIG_SETMASK, old)
+                for w in self._workers:
+                    w.start_threads()
+                if n_forked == 0:
+                    self._returned.append(first)  # set running: this process runs it
+                local = threading.Thread(target=self._run_here, daemon=True,
+                                         name="ehservo-sweep-local")
+                local.start()
+                self._local = local
         except BaseException as exc:
-            self._closed = True
+            with self._cond:
+                self._closed = True
+                self._cond.notify_all()
             for w in self._workers:
                 w.proc.kill()
                 w.proc.join()
-                w.conn.close()
             try:
                 first[3].set_exception(exc if isinstance(exc, Exception) else CancelledError())
             except concurrent.futures.InvalidStateError:  # failed by its worker's receiver
@@ -380,3 +417,7 @@ class ForkPool:
 def _close_open_pools():
     for pool in list(_OPEN):
         pool.close(wait=False)
+
+
+# a process forked from this one (a worker, or a task's own fork) does not own these pools
+os.register_at_fork(after_in_child=_OPEN.clear)
