@@ -17,18 +17,30 @@ class _InterruptedWhileDeleted:
             pass
 
 
-@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
-def test_a_ctrl_c_dropped_in_a_del_is_raised_at_the_next_check():
+def test_a_ctrl_c_dropped_in_a_del_is_raised_at_the_next_check_and_not_printed(monkeypatch):
+    import sys
+
+    printed = []  # what Python's hook would print ("Exception ignored in ...")
+    monkeypatch.setattr(sys, "unraisablehook", printed.append)
     restore = watch_ctrl_c()
     try:
         raise_missed_ctrl_c()  # nothing yet
         obj = _InterruptedWhileDeleted()
-        del obj  # "Exception ignored in ... __del__": KeyboardInterrupt
+        del obj  # "Exception ignored in ... __del__": KeyboardInterrupt, not printed
         with pytest.raises(KeyboardInterrupt):
             raise_missed_ctrl_c()
+        obj = _RaisesWhileDeleted()
+        del obj  # any other exception is printed as before
     finally:
         restore()
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert sys.unraisablehook == printed.append
+    assert [type(u.exc_value) for u in printed] == [ValueError]
+
+
+class _RaisesWhileDeleted:
+    def __del__(self):
+        raise ValueError("not a Ctrl-C")
 
 
 def test_a_command_puts_the_handler_back_and_starts_without_an_old_ctrl_c():

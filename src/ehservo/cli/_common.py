@@ -38,10 +38,12 @@ def _on_sigint(signum, frame):  # noqa: ARG001 - signal handler's signature
 
 def watch_ctrl_c():
     """For one command: a Ctrl-C is also remembered. Python drops a KeyboardInterrupt raised
-    while a ``__del__`` runs (a Dask future's, "Exception ignored in"), and the command then
-    went on to its end; :func:`raise_missed_ctrl_c` raises it again. Only from the main
-    thread, only over Python's own handler, not again within a command. Returns the callable
-    that puts Python's handler back (the command's end) unless it was replaced meanwhile."""
+    while a ``__del__`` runs (a Dask future's) and prints it as "Exception ignored in ...
+    Traceback", and the command then went on to its end; :func:`raise_missed_ctrl_c` raises
+    it again, and that dropped KeyboardInterrupt is not printed (any other unraisable
+    exception is, by the hook that was installed). Only from the main thread, only over
+    Python's own handler, not again within a command. Returns the callable that puts back
+    Python's handler and the hook (the command's end) unless they were replaced meanwhile."""
     import signal
     import threading
 
@@ -49,12 +51,21 @@ def watch_ctrl_c():
             or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
         return lambda: None
     _CTRL_C["seen"] = False
+    previous_hook = sys.unraisablehook
+
+    def hook(unraisable):
+        if not (_CTRL_C["seen"] and isinstance(unraisable.exc_value, KeyboardInterrupt)):
+            previous_hook(unraisable)
+
     signal.signal(signal.SIGINT, _on_sigint)
+    sys.unraisablehook = hook
 
     def restore():
         _CTRL_C["seen"] = False
         if signal.getsignal(signal.SIGINT) is _on_sigint:
             signal.signal(signal.SIGINT, signal.default_int_handler)
+        if sys.unraisablehook is hook:
+            sys.unraisablehook = previous_hook
 
     return restore
 

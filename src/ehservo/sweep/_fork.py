@@ -14,7 +14,7 @@ calling process only waited. Here:
 * each worker holds two tasks (one running, one waiting in its pipe), so it never waits for
   the next one; a sender and a receiver thread per worker, so a large task and a large
   result cannot block each other in the pipe;
-* at the end the workers are told to exit, not waited for (the receiver reaps each one).
+* at the end the workers are told to exit, not waited for (``multiprocessing`` reaps them).
 
 A task's arguments and result are pickled only when it goes through a worker's pipe (not
 the first task, nor one run in this process). A task that ends its worker process (killed,
