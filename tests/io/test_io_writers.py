@@ -82,18 +82,18 @@ def test_held_ctrl_c_reaches_the_installed_handler_once_per_signal(tmp_path):
     import os
     import signal
 
-    from ehservo.io.atomic import _sigint_held
+    from ehservo.io.atomic import sigint_held
 
     calls = []
     old = signal.signal(signal.SIGINT, lambda signum, frame: calls.append(signum))
     try:
-        with _sigint_held():
+        with sigint_held():
             os.kill(os.getpid(), signal.SIGINT)
             os.kill(os.getpid(), signal.SIGINT)
             assert calls == []  # held
         assert calls == [signal.SIGINT, signal.SIGINT]
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-        with _sigint_held():
+        with sigint_held():
             os.kill(os.getpid(), signal.SIGINT)
         assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN  # dropped, as ignored
     finally:

@@ -57,6 +57,7 @@ __all__ = [
     "check_output_dir",
     "check_output_file",
     "current_umask",
+    "sigint_held",
     "write_bytes_atomic",
     "write_text_atomic",
 ]
@@ -197,7 +198,7 @@ def atomic_file(path, *, force: bool = False, what: str = "output") -> Iterator[
         mode = 0o666 & ~current_umask()
     tmp = None
     try:
-        with _sigint_held():  # no Ctrl-C between creating the file and owning its clean-up
+        with sigint_held():  # no Ctrl-C between creating the file and owning its clean-up
             fd, name = tempfile.mkstemp(prefix=f".{target.name}.",
                                         suffix=f".tmp{target.suffix}", dir=target.parent)
             os.close(fd)
@@ -273,7 +274,7 @@ def check_output_dir(path, *, what: str = "path") -> Path:
 
 
 @contextlib.contextmanager
-def _sigint_held():
+def sigint_held():
     """Hold Ctrl-C (SIGINT) over a few statements that must not be split: creating a
     temporary file or folder and entering the ``try`` that removes it. A SIGINT arriving
     meanwhile is delivered when the block ends, once per signal received, to the handler
@@ -386,7 +387,7 @@ def atomic_output_dir(path, *, members: Iterable[str], what: str = "path"
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = None
     try:
-        with _sigint_held():  # no Ctrl-C between creating the folder and owning its clean-up
+        with sigint_held():  # no Ctrl-C between creating the folder and owning its clean-up
             tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp",
                                         dir=target.parent))
         os.chmod(tmp, 0o777 & ~current_umask())

@@ -316,7 +316,7 @@ class ForkPool:
         """Fork the workers (the first one holding ``first``) and start the threads. On any
         exception (a Ctrl-C included) the forked workers are killed, ``first`` fails and
         the pool is closed before the exception goes on."""
-        from ..io.atomic import _sigint_held
+        from ..io.atomic import sigint_held
 
         _OPEN.add(self)
         n_forked = self.n_workers - 1
@@ -326,7 +326,7 @@ class ForkPool:
             # reaches this thread even with SIGINT blocked when another thread runs); and
             # SIGINT blocked in this thread while it forks, so that a worker cannot get it
             # before it ignores it
-            with _sigint_held():
+            with sigint_held():
                 old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
                 try:
                     for i in range(n_forked):
