@@ -129,3 +129,17 @@ def test_out_that_is_not_a_folder_exit_2_names_the_flag_and_is_untouched(tmp_pat
     if kind == "file":
         assert out.read_text() == "keep me"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "s.toml"]
+
+
+@pytest.mark.parametrize("command", ["sweep", "tune"])
+@pytest.mark.parametrize("value", ["inf", "nan"])
+def test_a_timeout_that_is_not_finite_exit_2_names_the_flag(tmp_path, command, value):
+    spec = tmp_path / "s.toml"
+    spec.write_text(SPEC + ("[tune]\ntrials = 2\nruns = 2\nc1 = [20.0, 120.0]\n"
+                            if command == "tune" else ""))
+    out = tmp_path / "o"
+    r = CliRunner().invoke(main, [command, str(spec), "--out", str(out),
+                                  "--no-worker-timeout", value])
+    assert r.exit_code == 2, r.output
+    assert "--no-worker-timeout must be a finite number" in r.output
+    assert not out.exists()

@@ -22,6 +22,14 @@ _NEEDS = {"sweep": {"pandas": "pandas", "pyarrow": "pyarrow", "distributed": "di
                    "optuna": "optuna"}}
 
 
+def _check_timeout_flag(seconds):
+    """``--no-worker-timeout``: click's range lets inf and nan through; refused here, naming
+    the flag (the library's own check names its argument)."""
+    if seconds is not None and not math.isfinite(seconds):
+        raise InputError(f"--no-worker-timeout must be a finite number of seconds > 0, got "
+                         f"{seconds}")
+
+
 def require_sweep_extra(command: str):
     """Exit 2 naming the ``ehservo[sweep]`` extra when a package of it is not installed."""
     import importlib.util
@@ -114,6 +122,7 @@ def sweep(spec_path, out_dir, scheduler, workers, force, no_worker_timeout):
     summary table (median, 5th and 95th percentile per combination) and figures.
     """
     require_sweep_extra("sweep")
+    _check_timeout_flag(no_worker_timeout)
     from ..io.atomic import OutputPathError
     from ..sweep import SpecError, SweepExistsError, load_results, load_spec, run_sweep
     from ..sweep.engine import NoWorkerError
@@ -207,6 +216,7 @@ def tune(spec_path, out_dir, scheduler, workers, no_worker_timeout):
     variation; a trial with any diverged run is ruled out. Optimiser: Optuna (TPE).
     """
     require_sweep_extra("tune")
+    _check_timeout_flag(no_worker_timeout)
     from ..io.atomic import OutputPathError
     from ..sweep import SpecError
     from ..sweep.engine import check_out_dir
