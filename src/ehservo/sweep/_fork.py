@@ -342,17 +342,13 @@ class ForkPool:
                 local.start()
                 self._local = local
         except BaseException as exc:
-            with self._cond:
-                self._closed = True
-                self._cond.notify_all()
+            self.close(wait=False)  # the forked workers killed
             for w in self._workers:
-                w.proc.kill()
                 w.proc.join()
             try:
                 first[3].set_exception(exc if isinstance(exc, Exception) else CancelledError())
-            except concurrent.futures.InvalidStateError:  # failed by its worker's receiver
+            except concurrent.futures.InvalidStateError:  # failed already (its worker, close)
                 pass
-            _OPEN.discard(self)
             raise
 
     def _take(self):
